@@ -1,0 +1,33 @@
+"""specframe: spectral shape analysis of triangle meshes.
+
+Public API (stable)::
+
+    from specframe import Mesh, Shape, registry
+
+``Mesh`` is a validated, immutable triangle mesh; ``Shape`` wraps one and computes its Laplacians and
+eigenbases lazily (cached in HDF5); ``registry`` lists and creates plugins by kind and name.
+Importing specframe imports no plugin.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__ = ["Mesh", "Shape", "registry", "__version__"]
+
+
+def __getattr__(name: str):
+    # Lazy: ``import specframe`` stays cheap and imports no plugin.
+    if name == "Mesh":
+        from .mesh import Mesh
+
+        return Mesh
+    if name == "Shape":
+        from .shape import Shape
+
+        return Shape
+    if name == "registry":
+        import importlib
+
+        return importlib.import_module(".registry", __name__)
+    raise AttributeError(f"module 'specframe' has no attribute {name!r}")

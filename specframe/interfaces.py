@@ -1,0 +1,306 @@
+"""The abstract plugin interfaces and their result types.
+
+Every method in specframe is a class deriving from one of :class:`Laplacian`, :class:`Dictionary`,
+:class:`Solver`, :class:`Signal`, :class:`Descriptor` or :class:`Matcher`. A plugin class declares
+
+* ``name``: its registry name, lowercase ``[a-z][a-z0-9_]*``;
+* ``summary``: one line saying what it computes;
+* ``tags``: capability tags (a mapping, merged with the kind's defaults by :meth:`Component.get_tags`);
+* explicit ``__init__`` parameters, validated and stored unchanged (see :mod:`specframe.params`).
+
+Conventions (docs/conventions.md): vertices ``V (n, 3) float64``, faces ``F (f, 3) int64``; signals
+``(n,)`` or ``(n, c)``; stiffness ``W`` symmetric positive semidefinite, mass ``M`` diagonal positive;
+eigenpairs solve ``W φ = λ M φ``, ascending, M-orthonormal.
+"""
+
+from __future__ import annotations
+
+import abc
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+import scipy.sparse as sp
+
+from .params import Parametrized
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .mesh import Mesh
+    from .shape import Shape
+
+NAME_PATTERN = re.compile(r"^[a-z][a-z0-9_]*$")
+
+#: Kinds of components and the entry-point group each is discovered from.
+KINDS: dict[str, str] = {
+    "laplacian": "specframe.laplacians",
+    "dictionary": "specframe.dictionaries",
+    "solver": "specframe.solvers",
+    "signal": "specframe.signals",
+    "descriptor": "specframe.descriptors",
+    "matcher": "specframe.matchers",
+}
+
+
+class Component(Parametrized, abc.ABC):
+    """Base of all plugin classes: a registry name, a summary, parameters and tags."""
+
+    kind: ClassVar[str] = ""
+    name: ClassVar[str] = ""
+    summary: ClassVar[str] = ""
+    tags: ClassVar[Mapping[str, Any]] = {}
+    #: Tags every component of this kind has unless it overrides them.
+    default_tags: ClassVar[Mapping[str, Any]] = {"deterministic": True}
+
+    @classmethod
+    def get_tags(cls) -> dict[str, Any]:
+        """Kind defaults merged with the class's own ``tags`` (the class wins)."""
+        merged: dict[str, Any] = {}
+        for attribute in ("default_tags", "tags"):
+            for klass in reversed(cls.__mro__):
+                merged.update(vars(klass).get(attribute, {}))
+        return merged
+
+
+# --- Laplacians ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LaplacianMatrices:
+    """A discrete Laplacian ``L = M⁻¹ W``.
+
+    Attributes
+    ----------
+    stiffness : scipy.sparse.csr_matrix, (n, n)
+        ``W``: symmetric positive semidefinite, positive diagonal, ``W @ 1 = 0``.
+    mass : ndarray, (n,)
+        Diagonal of the lumped mass matrix ``M``, strictly positive (area units for geometric
+        Laplacians, ones for the graph Laplacian).
+    """
+
+    stiffness: sp.csr_matrix
+    mass: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.mass.shape[0])
+
+    @property
+    def mass_matrix(self) -> sp.dia_matrix:
+        """``M`` as a sparse diagonal matrix."""
+        return sp.diags(self.mass)
+
+
+class Laplacian(Component):
+    """Builds the stiffness and mass matrices of a mesh.
+
+    Tags: ``uses_geometry`` (depends on vertex positions, not only on connectivity).
+    """
+
+    kind = "laplacian"
+    default_tags = {"deterministic": True, "uses_geometry": True}
+
+    @abc.abstractmethod
+    def build(self, mesh: "Mesh") -> LaplacianMatrices:
+        """Return the matrices of ``mesh`` (must be finite; see :class:`LaplacianMatrices`)."""
+
+    def cache_token(self) -> str:
+        """A string identifying this operator and its parameters in cache keys."""
+        params = ",".join(f"{k}={v!r}" for k, v in sorted(self.get_params().items()))
+        return f"{self.name}({params})"
+
+
+# --- Dictionaries -------------------------------------------------------------------------------
+
+
+class Atoms(abc.ABC):
+    """A dictionary as a linear operator ``A (n, m)``: the columns are the atoms.
+
+    Subclasses implement :meth:`_matmat`, :meth:`_rmatmat` and :meth:`_columns`; the public methods
+    check shapes. ``A @ X`` takes ``(m,)`` or ``(m, c)``; ``A.T @ R`` takes ``(n,)`` or ``(n, c)``.
+    ``metadata`` maps names (``kind``, ``scale``, ``centre``, ``index``) to ``(m,)`` arrays.
+    ``inner_product`` is ``None`` for the Euclidean one or an ``(n,)`` diagonal weight (mass).
+    """
+
+    shape: tuple[int, int]
+    metadata: Mapping[str, np.ndarray]
+    inner_product: np.ndarray | None = None
+
+    def __init__(self, shape: tuple[int, int], metadata: Mapping[str, np.ndarray] | None = None,
+                 inner_product: np.ndarray | None = None):
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.metadata = dict(metadata or {})
+        self.inner_product = inner_product
+
+    @property
+    def T(self) -> "_Adjoint":
+        return _Adjoint(self)
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x)
+        if x.shape[0] != self.shape[1] or x.ndim > 2:
+            raise ValueError(f"atoms of shape {self.shape} cannot multiply an array of shape {x.shape}")
+        out = self._matmat(x.reshape(x.shape[0], -1))
+        return out.reshape((self.shape[0],) + x.shape[1:])
+
+    def rmatmat(self, r: np.ndarray) -> np.ndarray:
+        """``Aᵀ R`` (Euclidean transpose), ``R (n,)`` or ``(n, c)`` → ``(m,)`` or ``(m, c)``."""
+        r = np.asarray(r)
+        if r.shape[0] != self.shape[0] or r.ndim > 2:
+            raise ValueError(f"the transpose of atoms of shape {self.shape} cannot multiply {r.shape}")
+        out = self._rmatmat(r.reshape(r.shape[0], -1))
+        return out.reshape((self.shape[1],) + r.shape[1:])
+
+    def atoms(self, idx) -> np.ndarray:
+        """The selected atoms as a dense ``(n, len(idx))`` array."""
+        idx = np.atleast_1d(np.asarray(idx, dtype=np.int64))
+        if idx.size and (idx.min() < 0 or idx.max() >= self.shape[1]):
+            raise IndexError(f"atom index out of range [0, {self.shape[1]})")
+        return self._columns(idx)
+
+    def dense(self, max_bytes: int = 256 * 2**20) -> np.ndarray:
+        """The whole ``(n, m)`` matrix, refused when it would exceed ``max_bytes``."""
+        from .errors import ResourceLimitError
+
+        need = self.shape[0] * self.shape[1] * 8
+        if need > max_bytes:
+            raise ResourceLimitError(
+                f"materializing atoms of shape {self.shape} needs {need / 2**20:.0f} MiB, over the "
+                f"limit of {max_bytes / 2**20:.0f} MiB; use A @ x, A.T @ r and A.atoms(idx), or "
+                "raise max_bytes explicitly"
+            )
+        return self._columns(np.arange(self.shape[1]))
+
+    @abc.abstractmethod
+    def _matmat(self, x: np.ndarray) -> np.ndarray: ...
+
+    @abc.abstractmethod
+    def _rmatmat(self, r: np.ndarray) -> np.ndarray: ...
+
+    @abc.abstractmethod
+    def _columns(self, idx: np.ndarray) -> np.ndarray: ...
+
+
+class _Adjoint:
+    def __init__(self, atoms: Atoms):
+        self._a = atoms
+        self.shape = (atoms.shape[1], atoms.shape[0])
+
+    def __matmul__(self, r: np.ndarray) -> np.ndarray:
+        return self._a.rmatmat(r)
+
+
+class Dictionary(Component):
+    """Builds the atoms of a shape.
+
+    Tags: ``connectivity_only`` (the atoms can be rebuilt from the faces alone; a codec relies on it).
+    """
+
+    kind = "dictionary"
+    default_tags = {"deterministic": True, "connectivity_only": False}
+
+    @abc.abstractmethod
+    def build(self, shape: "Shape") -> Atoms:
+        """Return the atoms on ``shape`` as an ``(n, m)`` operator."""
+
+
+# --- Solvers ------------------------------------------------------------------------------------
+
+
+@dataclass
+class SparseCode:
+    """A sparse code ``Y ≈ A[:, support] @ coefficients``.
+
+    Attributes
+    ----------
+    support : ndarray (k,) int64
+        Indices of the selected atoms, in selection order.
+    coefficients : ndarray (k, c)
+        One row per selected atom, one column per signal channel.
+    residuals : list of float
+        Residual norm (Frobenius over channels) after each iteration, starting with ‖Y‖.
+    """
+
+    support: np.ndarray
+    coefficients: np.ndarray
+    residuals: list[float] = field(default_factory=list)
+
+
+class Solver(Component):
+    """Finds a sparse code of signals in a dictionary.
+
+    Tags: ``simultaneous`` (one support shared by all channels).
+    """
+
+    kind = "solver"
+    default_tags = {"deterministic": True, "simultaneous": False}
+
+    @abc.abstractmethod
+    def solve(self, atoms: "Atoms | np.ndarray", Y: np.ndarray, *, rows: np.ndarray | None = None,
+              n_atoms: int | None = None, tol: float | None = None) -> SparseCode:
+        """Code ``Y (n,)`` or ``(n, c)``; ``rows`` restricts the fit to observed rows."""
+
+
+# --- Signals, descriptors, matchers ------------------------------------------------------------
+
+
+class Signal(Component):
+    """Computes a per-vertex signal ``(n,)`` or ``(n, s)``.
+
+    Tags: ``isometry_invariant`` (unchanged by rigid motions and vertex permutations).
+    """
+
+    kind = "signal"
+    default_tags = {"deterministic": True, "isometry_invariant": False}
+
+    @abc.abstractmethod
+    def compute(self, shape: "Shape") -> np.ndarray:
+        """Return ``(n,)`` or ``(n, s)`` finite values."""
+
+
+class Descriptor(Component):
+    """Describes regions around centre vertices by ``(p, d)`` feature vectors."""
+
+    kind = "descriptor"
+
+    @abc.abstractmethod
+    def describe(self, shape: "Shape", centres: np.ndarray) -> np.ndarray:
+        """Return one ``(d,)`` row per centre vertex: ``(p, d)``."""
+
+    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Pairwise distances ``(p, q)`` between rows of ``a (p, d)`` and ``b (q, d)`` (L2 by default)."""
+        a = np.atleast_2d(a)
+        b = np.atleast_2d(b)
+        d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * (a @ b.T)
+        return np.sqrt(np.maximum(d2, 0.0))
+
+
+@dataclass
+class Correspondence:
+    """Matched vertex pairs ``source[i] ↔ target[i]`` with a confidence (higher is better)."""
+
+    source: np.ndarray
+    target: np.ndarray
+    confidence: np.ndarray | None = None
+
+
+class Matcher(Component):
+    """Finds correspondences between two shapes."""
+
+    kind = "matcher"
+
+    @abc.abstractmethod
+    def match(self, shape_a: "Shape", shape_b: "Shape") -> Correspondence:
+        """Return vertex pairs between ``shape_a`` and ``shape_b``."""
+
+
+#: The base class of each kind.
+BASES: dict[str, type[Component]] = {
+    "laplacian": Laplacian,
+    "dictionary": Dictionary,
+    "solver": Solver,
+    "signal": Signal,
+    "descriptor": Descriptor,
+    "matcher": Matcher,
+}

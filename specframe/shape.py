@@ -1,0 +1,173 @@
+"""Shape: one mesh plus its lazily computed, cached spectral quantities.
+
+A :class:`Shape` is what every plugin is given. It computes on demand, once per process:
+
+* ``shape.laplacian(name="cotangent", **params)`` → :class:`~specframe.interfaces.LaplacianMatrices`
+* ``shape.eigenbasis(k, laplacian="cotangent")`` → :class:`~specframe.eigen.Eigenbasis`, cached on disk
+  in HDF5 (key: mesh digest + Laplacian name and parameters + schema version). A cached basis with
+  at least ``k`` eigenpairs serves the request (its first ``k``); a larger request recomputes and
+  replaces the cached one.
+* ``shape.lambda_max(laplacian="cotangent")`` → the largest eigenvalue of ``M⁻¹W``.
+
+A Laplacian is named by its registry name (``"graph"``, ``"cotangent"``, ``"robust"``, any plugin)
+or given as a :class:`~specframe.interfaces.Laplacian` instance.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from .interfaces import Laplacian, LaplacianMatrices
+from .mesh import Mesh
+
+DEFAULT_LAPLACIAN = "cotangent"
+
+
+class Shape:
+    """A :class:`~specframe.mesh.Mesh` with cached Laplacians, eigenbases and spectral scalars.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    cache : specframe.cache.ArrayCache, optional
+        Where eigenbases are stored; default the process-wide cache (``SPECFRAME_CACHE``).
+        Pass ``False`` to compute without any disk cache.
+    """
+
+    def __init__(self, mesh: Mesh, cache=None):
+        if not isinstance(mesh, Mesh):
+            raise TypeError(f"Shape needs a specframe.Mesh, got {type(mesh).__name__}; use Shape(Mesh(V, F))")
+        self.mesh = mesh
+        self._cache_arg = cache
+        self._laplacians: dict[str, LaplacianMatrices] = {}
+        self._bases: dict[str, object] = {}
+        self._scalars: dict[tuple, float] = {}
+
+    @classmethod
+    def load(cls, path, **load_options) -> "Shape":
+        """``Shape(Mesh.load(path, **load_options))``."""
+        return cls(Mesh.load(path, **load_options))
+
+    # --- conveniences -----------------------------------------------------------------------
+
+    @property
+    def vertices(self) -> np.ndarray:
+        return self.mesh.vertices
+
+    @property
+    def faces(self) -> np.ndarray:
+        return self.mesh.faces
+
+    @property
+    def n_vertices(self) -> int:
+        return self.mesh.n_vertices
+
+    @property
+    def cache(self):
+        """The :class:`~specframe.cache.ArrayCache` in use, or ``None`` when caching is off."""
+        from .cache import shared_cache
+
+        if self._cache_arg is False:
+            return None
+        return self._cache_arg if self._cache_arg is not None else shared_cache()
+
+    # --- Laplacians -------------------------------------------------------------------------
+
+    @staticmethod
+    def _operator(laplacian: "str | Laplacian", params: dict) -> Laplacian:
+        from .registry import resolve
+
+        return resolve("laplacian", laplacian, **params)
+
+    def laplacian(self, laplacian: "str | Laplacian" = DEFAULT_LAPLACIAN, **params) -> LaplacianMatrices:
+        """Stiffness ``W`` and mass ``M`` of the named (or given) Laplacian, computed once."""
+        op = self._operator(laplacian, params)
+        token = op.cache_token()
+        if token not in self._laplacians:
+            self._laplacians[token] = _checked(op.build(self.mesh), op, self.mesh)
+        return self._laplacians[token]
+
+    # --- eigenbases -------------------------------------------------------------------------
+
+    def eigenbasis(self, k: int, laplacian: "str | Laplacian" = DEFAULT_LAPLACIAN, *, method: str = "auto",
+                   max_memory: int | None = None, progress: Callable[[int, int], None] | None = None,
+                   **params):
+        """The first ``k`` eigenpairs of ``W φ = λ M φ`` (ascending, M-orthonormal).
+
+        ``method`` is ``"auto"`` (by size), ``"dense"``, ``"shift_invert"`` or ``"sliced"`` (see
+        :func:`specframe.eigen.compute_eigenbasis`). Several components give several zero
+        eigenvalues (one per component); the basis of that null space is M-orthonormal but
+        otherwise arbitrary. Raises :class:`~specframe.errors.ResourceLimitError` before any work
+        when the computation would not fit in ``max_memory`` bytes.
+        """
+        from .cache import cache_key
+        from .eigen import Eigenbasis, compute_eigenbasis, validate_k
+
+        op = self._operator(laplacian, params)
+        token = op.cache_token()
+        validate_k(k, self.n_vertices)
+        held = self._bases.get(token)
+        if held is not None and held.k >= k:
+            return held if held.k == k else held.truncate(k)
+        key = cache_key(self.mesh.digest, token, "eigenbasis")
+        cache = self.cache
+        if cache is not None:
+            entry = cache.load(key)
+            if entry is not None and int(entry.attrs.get("k", 0)) >= k:
+                basis = Eigenbasis(values=entry.arrays["values"], vectors=entry.arrays["vectors"],
+                                   mass=entry.arrays["mass"], method=str(entry.attrs.get("method", "cached")))
+                self._bases[token] = basis
+                return basis if basis.k == k else basis.truncate(k)
+        mats = self.laplacian(op)
+        start = time.perf_counter()
+        basis = compute_eigenbasis(mats.stiffness, mats.mass, k, method=method, max_memory=max_memory,
+                                   progress=progress)
+        seconds = time.perf_counter() - start
+        self._bases[token] = basis
+        if cache is not None:
+            cache.store(key, {"values": basis.values, "vectors": basis.vectors, "mass": basis.mass},
+                        {"k": int(basis.k), "method": basis.method, "laplacian": token,
+                         "seconds": float(seconds), "mesh_digest": self.mesh.digest})
+        from .registry import plugin_manager
+
+        plugin_manager().hook.specframe_basis_computed(shape=self, basis=basis, laplacian=token, seconds=seconds)
+        return basis
+
+    def lambda_max(self, laplacian: "str | Laplacian" = DEFAULT_LAPLACIAN, **params) -> float:
+        """Largest eigenvalue of ``M⁻¹W`` (Lanczos), computed once."""
+        from .eigen import lambda_max
+
+        op = self._operator(laplacian, params)
+        key = ("lambda_max", op.cache_token())
+        if key not in self._scalars:
+            mats = self.laplacian(op)
+            self._scalars[key] = float(lambda_max(mats.stiffness, mats.mass))
+        return self._scalars[key]
+
+    def __repr__(self) -> str:
+        return f"Shape({self.mesh!r})"
+
+
+def _checked(mats: LaplacianMatrices, op: Laplacian, mesh: Mesh) -> LaplacianMatrices:
+    """Refuse a Laplacian plugin's output that breaks the conventions (shape, finiteness, positivity)."""
+    from .errors import ComputationError
+
+    n = mesh.n_vertices
+    W, m = mats.stiffness, np.asarray(mats.mass)
+    problems = []
+    if W.shape != (n, n):
+        problems.append(f"stiffness has shape {W.shape}, expected {(n, n)}")
+    if m.shape != (n,):
+        problems.append(f"mass has shape {m.shape}, expected {(n,)}")
+    elif not (np.all(np.isfinite(m)) and np.all(m > 0)):
+        problems.append("mass has non-positive or non-finite entries")
+    if not np.all(np.isfinite(W.data)):
+        problems.append("stiffness has non-finite entries")
+    if problems:
+        raise ComputationError(
+            f"the {op.kind} {op.name!r} returned invalid matrices for {mesh!r}: " + "; ".join(problems)
+        )
+    return mats

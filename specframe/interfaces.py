@@ -106,9 +106,23 @@ class Laplacian(Component):
         """Return the matrices of ``mesh`` (must be finite; see :class:`LaplacianMatrices`)."""
 
     def cache_token(self) -> str:
-        """A string identifying this operator and its parameters in cache keys."""
-        params = ",".join(f"{k}={v!r}" for k, v in sorted(self.get_params().items()))
-        return f"{self.name}({params})"
+        """A string identifying this operator, its class and its parameters in cache keys.
+
+        ``name[module.Class](param=value, ...)``; array parameters enter by their SHA-256, so two
+        classes registered under one name, or arrays differing anywhere, never share an entry.
+        """
+        params = ",".join(f"{k}={_token_value(v)}" for k, v in sorted(self.get_params().items()))
+        cls = type(self)
+        return f"{self.name}[{cls.__module__}.{cls.__qualname__}]({params})"
+
+
+def _token_value(value: Any) -> str:
+    if isinstance(value, np.ndarray):
+        import hashlib
+
+        digest = hashlib.sha256(np.ascontiguousarray(value).tobytes()).hexdigest()[:16]
+        return f"array{value.shape}:{value.dtype.str}:{digest}"
+    return repr(value)
 
 
 # --- Dictionaries -------------------------------------------------------------------------------
@@ -138,18 +152,21 @@ class Atoms(abc.ABC):
         return _Adjoint(self)
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        """``A X``: ``X (m,)`` or ``(m, c)`` → ``(n,)`` or ``(n, c)``."""
         x = np.asarray(x)
-        if x.shape[0] != self.shape[1] or x.ndim > 2:
+        if x.ndim not in (1, 2) or x.shape[0] != self.shape[1]:
             raise ValueError(f"atoms of shape {self.shape} cannot multiply an array of shape {x.shape}")
-        out = self._matmat(x.reshape(x.shape[0], -1))
+        out = _checked_product(self._matmat(x.reshape(x.shape[0], -1)), (self.shape[0], x.size // max(x.shape[0], 1)),
+                               type(self).__qualname__ + "._matmat")
         return out.reshape((self.shape[0],) + x.shape[1:])
 
     def rmatmat(self, r: np.ndarray) -> np.ndarray:
         """``Aᵀ R`` (Euclidean transpose), ``R (n,)`` or ``(n, c)`` → ``(m,)`` or ``(m, c)``."""
         r = np.asarray(r)
-        if r.shape[0] != self.shape[0] or r.ndim > 2:
+        if r.ndim not in (1, 2) or r.shape[0] != self.shape[0]:
             raise ValueError(f"the transpose of atoms of shape {self.shape} cannot multiply {r.shape}")
-        out = self._rmatmat(r.reshape(r.shape[0], -1))
+        out = _checked_product(self._rmatmat(r.reshape(r.shape[0], -1)), (self.shape[1], r.size // max(r.shape[0], 1)),
+                               type(self).__qualname__ + "._rmatmat")
         return out.reshape((self.shape[1],) + r.shape[1:])
 
     def atoms(self, idx) -> np.ndarray:
@@ -180,6 +197,13 @@ class Atoms(abc.ABC):
 
     @abc.abstractmethod
     def _columns(self, idx: np.ndarray) -> np.ndarray: ...
+
+
+def _checked_product(out: np.ndarray, expected: tuple[int, int], where: str) -> np.ndarray:
+    out = np.asarray(out)
+    if out.shape != expected:
+        raise ValueError(f"{where} returned shape {out.shape}, expected {expected}")
+    return out
 
 
 class _Adjoint:
@@ -215,11 +239,14 @@ class SparseCode:
     Attributes
     ----------
     support : ndarray (k,) int64
-        Indices of the selected atoms, in selection order.
+        Indices of the selected atoms, in selection order (for solvers that code each channel on
+        its own, the union of the channels' supports).
     coefficients : ndarray (k, c)
-        One row per selected atom, one column per signal channel.
+        One row per selected atom, one column per signal channel; always 2-D (``c = 1`` for a
+        1-D ``Y``); zero where a channel does not use an atom.
     residuals : list of float
-        Residual norm (Frobenius over channels) after each iteration, starting with ‖Y‖.
+        Residual norm (Frobenius over channels, over the observed rows, in the atoms' inner
+        product) before the first iteration (‖Y‖) and after each one.
     """
 
     support: np.ndarray
@@ -230,11 +257,24 @@ class SparseCode:
 class Solver(Component):
     """Finds a sparse code of signals in a dictionary.
 
-    Tags: ``simultaneous`` (one support shared by all channels).
+    The contract of :meth:`solve`:
+
+    * ``atoms``: an ``(n, m)`` ndarray (Euclidean inner product) or an :class:`Atoms` operator
+      (its ``inner_product`` weights the fit: minimize ``‖Y − A X‖²_w``).
+    * ``Y``: ``(n,)`` or ``(n, c)``, always full length; with ``rows`` (indices or a boolean mask
+      of observed rows) only those rows enter the fit and the others are ignored, whatever they hold.
+    * ``n_atoms``: the most atoms in the support (per channel for non-simultaneous solvers);
+      more than the dictionary has, or than there are observed rows, is an error.
+    * ``tol``: relative — stop once ``‖R‖ ≤ tol · ‖Y‖`` over the observed rows; negative is an error.
+
+    Tags: ``simultaneous`` (one support shared by all channels), ``exact_recovery`` (recovers
+    exactly sparse signals on incoherent dictionaries), ``monotone_residuals`` (the residual
+    history never rises).
     """
 
     kind = "solver"
-    default_tags = {"deterministic": True, "simultaneous": False}
+    default_tags = {"deterministic": True, "simultaneous": False, "exact_recovery": False,
+                    "monotone_residuals": True}
 
     @abc.abstractmethod
     def solve(self, atoms: "Atoms | np.ndarray", Y: np.ndarray, *, rows: np.ndarray | None = None,
@@ -248,7 +288,8 @@ class Solver(Component):
 class Signal(Component):
     """Computes a per-vertex signal ``(n,)`` or ``(n, s)``.
 
-    Tags: ``isometry_invariant`` (unchanged by rigid motions and vertex permutations).
+    Tags: ``isometry_invariant`` (unchanged by rigid motions; permuted along with the vertices
+    under a relabelling).
     """
 
     kind = "signal"
@@ -270,10 +311,9 @@ class Descriptor(Component):
 
     def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Pairwise distances ``(p, q)`` between rows of ``a (p, d)`` and ``b (q, d)`` (L2 by default)."""
-        a = np.atleast_2d(a)
-        b = np.atleast_2d(b)
-        d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * (a @ b.T)
-        return np.sqrt(np.maximum(d2, 0.0))
+        from scipy.spatial.distance import cdist
+
+        return cdist(np.atleast_2d(a), np.atleast_2d(b))
 
 
 @dataclass

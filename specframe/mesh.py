@@ -172,13 +172,13 @@ class Mesh:
 
     @property
     def vertices(self) -> np.ndarray:
-        """``(n, 3) float64``, read-only."""
-        return self._vertices
+        """``(n, 3) float64``, read-only (a view whose write flag cannot be turned back on)."""
+        return self._vertices.view()
 
     @property
     def faces(self) -> np.ndarray:
         """``(f, 3) int64``, read-only; counter-clockwise faces have outward normals."""
-        return self._faces
+        return self._faces.view()
 
     @property
     def source(self) -> str | None:

@@ -49,6 +49,8 @@ def test_arrays_are_read_only():
     with pytest.raises(ValueError):
         mesh.faces[0, 0] = 1
     assert mesh.vertices.dtype == np.float64 and mesh.faces.dtype == np.int64
+    with pytest.raises(ValueError):  # the write flag cannot be turned back on
+        mesh.vertices.flags.writeable = True
 
 
 def test_input_arrays_are_copied():

@@ -108,7 +108,7 @@ class Shape:
 
         op = self._operator(laplacian, params)
         token = op.cache_token()
-        validate_k(k, self.n_vertices)
+        validate_k(k, self.n_vertices, method)
         held = self._bases.get(token)
         if held is not None and held.k >= k:
             return held if held.k == k else held.truncate(k)

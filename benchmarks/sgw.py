@@ -13,9 +13,9 @@
    alternating the two libraries; the max relative difference of the values is reported.
 4. The automatic order (tol 1e-6): orders chosen per filter, achieved errors, seconds.
 
-Prints a table, and appends (or replaces) the section "## Spectral graph wavelets (Chebyshev)" at the
-end of ``docs/benchmarks.md`` with machine, date and command. Targets: ≥ 2× faster than PyGSP and
-values within 1e-8 of PyGSP's.
+Prints a table, and replaces the section "## Spectral graph wavelets (Chebyshev)" of
+``docs/benchmarks.md`` in place (or appends it) with machine, date and command. Targets: ≥ 2× faster
+than PyGSP and values within 1e-8 of PyGSP's.
 """
 
 from __future__ import annotations
@@ -199,7 +199,7 @@ def main(argv=None) -> int:
 
 
 def write_section(text: str) -> None:
-    """Append the section at the end of docs/benchmarks.md (one write), or replace an earlier copy."""
+    """Replace the section of docs/benchmarks.md in place (other sections untouched), or append it."""
     DOC.parent.mkdir(parents=True, exist_ok=True)
     if not DOC.exists():
         DOC.write_text("# Benchmarks\n\n" + text, encoding="utf-8")
@@ -212,11 +212,8 @@ def write_section(text: str) -> None:
         return
     start = old.index(SECTION)
     end = old.find("\n## ", start + len(SECTION))
-    rest = "" if end < 0 else old[end + 1:]
-    new = old[:start] + rest
-    if rest and not new.endswith("\n\n"):
-        new += "\n" if new.endswith("\n") else "\n\n"
-    DOC.write_text(new + text, encoding="utf-8")
+    rest = "" if end < 0 else "\n" + old[end + 1:]  # the following sections, after one blank line
+    DOC.write_text(old[:start] + text.rstrip("\n") + "\n" + rest, encoding="utf-8")
 
 
 if __name__ == "__main__":

@@ -21,9 +21,9 @@ cotangent    50     exact       0.001        0.03      0.01, 0.02
 
 (on cow, graph Laplacian: 0.77 at order 30 and 0.06 at order 50, the numbers of the issue; see
 ``test_cow_order_30_is_badly_wrong``). The automatic order (tol 1e-6) picks orders
-``[140, 7308, 5123, 2975, 2096, 1041]`` for that bank on every mesh (the bank scales with λmax), and
+``[140, 5232, 5123, 2975, 2096, 1041]`` for that bank on every mesh (the bank scales with λmax), and
 the outputs are within 1e-6 · max|f| · ‖s‖ of the exact ones; a low band of 40 exact eigenpairs
-brings the coarsest scale's order from 7308 down to ~51.
+brings the coarsest scale's order from 5232 down to 17.
 """
 
 from __future__ import annotations
@@ -214,7 +214,7 @@ def test_automatic_order_reaches_tolerance(small, lap):
     r = K.apply_filters(bank, X, stiffness=op.W, mass=op.mass, lambda_max=op.lmax, tol=1e-6)
     assert r.method == "chebyshev" and r.low_band == 1  # one connected component treated exactly
     assert np.all(r.errors <= 1e-6)
-    # the orders depend only on the bank relative to λmax (measured: 140, 7308, 5123, 2975, 2096, 1041)
+    # the orders depend only on the bank relative to λmax (measured: 140, 5232, 5123, 2975, 2096, 1041)
     assert r.orders[0] < 300 and r.orders[1] > 5000 and np.all(np.diff(r.orders[1:]) < 0)
     resid = X - (op.mass @ X) / op.mass.sum()
     for j in range(len(bank)):
@@ -239,7 +239,7 @@ def test_low_band_deflation_gain(medium):
     band = K.apply_filters(bank, X, stiffness=op.W, lambda_max=op.lmax, basis=basis40, low_band=40, tol=1e-6)
     assert band.low_band == 40
     assert np.all(band.errors <= 1e-6)
-    assert band.orders[1] * 20 < plain.orders[1]  # coarsest scale: 7308 -> ~51
+    assert band.orders[1] * 20 < plain.orders[1]  # coarsest scale: 5232 -> 17
     assert np.all(band.orders <= plain.orders)
     assert rel_errors(band.values, ex, op.mass).max() < 1e-5
     # at a fixed order the band is far more accurate at the coarse scales

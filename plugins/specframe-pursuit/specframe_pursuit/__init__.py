@@ -1,0 +1,28 @@
+"""specframe plugin: sparse pursuits on specframe dictionaries.
+
+Solvers (registry kind ``solver``; ``registry.create("solver", name, **params)``):
+
+========================  ==========================================================================
+``mp`` / ``smp``          matching pursuit, per channel / simultaneous (:mod:`.greedy`)
+``omp`` / ``somp``        orthogonal matching pursuit, per channel / simultaneous (Algorithm 1)
+``l1``                    lasso / basis pursuit denoising by FISTA with restarts and a path (:mod:`.l1`)
+``sklearn_omp``           scikit-learn's ``orthogonal_mp`` behind the same interface (:mod:`.sklearn_adapters`)
+``sklearn_lasso_lars``    scikit-learn's LARS lasso (``lars_path``, the engine of ``LassoLars``)
+========================  ==========================================================================
+
+Every solver: ``solve(atoms, Y, *, rows=None, n_atoms=None, tol=None) -> SparseCode`` with ``atoms`` an
+``(n, m)`` ndarray, a :class:`specframe.interfaces.Atoms` operator (its ``inner_product`` is used), a
+scipy sparse matrix or a scipy ``LinearOperator``; ``Y (n,)`` or ``(n, c)``; ``rows`` the observed
+rows (index array or boolean mask). See README.md for the stopping conventions.
+"""
+
+from __future__ import annotations
+
+from ._warnings import ConvergenceWarning, PursuitWarning
+from .greedy import MP, OMP, SMP, SOMP
+from .l1 import L1
+from .sklearn_adapters import SklearnLassoLars, SklearnOMP
+
+__version__ = "0.1.0"
+__all__ = ["MP", "SMP", "OMP", "SOMP", "L1", "SklearnOMP", "SklearnLassoLars", "PursuitWarning",
+           "ConvergenceWarning", "__version__"]

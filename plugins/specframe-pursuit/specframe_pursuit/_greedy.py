@@ -1,0 +1,331 @@
+"""The greedy pursuit engines: orthogonal matching pursuit and matching pursuit over channel groups.
+
+Both select, at every step and for every group of channels ``G`` still running, the atom
+
+    j = argmax_j  Σ_{c ∈ G} |⟨r_c, a_j⟩_w| / ‖a_j‖_w
+
+(Algorithm 1 of the method for a group of several channels; plain OMP/MP for a group of one; the
+division by the atom norm makes the choice independent of how the atoms are scaled and equal to
+scikit-learn's for unit-norm atoms). The correlations ``Aᵀ (w ∘ R)`` are computed from the residual
+once, then *updated* after each step by one product with a single vector per group, batched over the
+running groups (see :class:`_Correlations`): a step costs one product with the dictionary whatever the
+number of channels. ``correlation_dtype=float32`` runs these products in float32 (recomputing from the
+residual more often); least squares, residuals and coefficients are always float64.
+
+Stopping (per group): the support reaches ``max_atoms``; the residual meets ``‖R_G‖_w ≤ tol · ‖Y_G‖_w``;
+the residual is numerically zero (``≤ ZERO_RTOL · ‖Y_G‖_w``); no atom correlates with the residual
+any more; (OMP) the next atom is linearly dependent on the selected ones (a :class:`PursuitWarning`);
+(MP) ``max_iter`` iterations were made, or a new atom would exceed ``max_atoms``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import warnings
+
+import numpy as np
+
+from . import _validation as check
+from ._cholesky import ProgressiveCholesky
+from ._code import GroupResult
+from ._problem import Problem
+from ._warnings import PursuitWarning
+
+#: A residual below this fraction of ‖Y‖ is numerically zero: the pursuit stops.
+ZERO_RTOL = 1e-13
+#: Updated correlations are recomputed from the residual after this many steps (float64; float32) ...
+REFRESH_EVERY = 32
+REFRESH_EVERY_LOW = 8
+#: ... and at every step once the residual is below this fraction of ‖Y‖.
+REFRESH_RTOL = 1e-6
+
+
+_controller = None
+
+
+def small_ops():
+    """A context in which BLAS runs single-threaded: the per-step bookkeeping of a pursuit (triangular
+    solves of size k, products with the k selected atoms) never gains from threads, and with OpenBLAS
+    on a busy machine every threaded small call can wait for a core (10-50× slower measured on the
+    project's two shared cores). The products with the whole dictionary keep the caller's setting.
+    A no-op when threadpoolctl is not installed."""
+    global _controller
+    if _controller is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+
+            _controller = ThreadpoolController()
+        except Exception:  # pragma: no cover - threadpoolctl missing or failing
+            _controller = False
+    if _controller is False:
+        return contextlib.nullcontext()
+    return _controller.limit(limits=1, user_api="blas")
+
+
+def resolve_budget(n_atoms: int | None, tol: float | None, m: int, n_rows: int) -> int:
+    """The support bound: ``n_atoms``; else ``min(m, n_rows)`` when only ``tol`` is given; else the
+    default of :func:`specframe_pursuit._validation.default_n_atoms` (10% of the observed rows)."""
+    if n_atoms is not None:
+        return n_atoms
+    if tol is not None:
+        return min(m, n_rows)
+    return check.default_n_atoms(m, n_rows)
+
+
+def _inverse_norms(problem: Problem) -> np.ndarray:
+    sq = problem.squared_norms()
+    inv = np.zeros(sq.shape)
+    positive = sq > 0
+    inv[positive] = 1.0 / np.sqrt(sq[positive])
+    return inv
+
+
+class _Columns:
+    """Atoms evaluated on the observed rows during one solve (each at most once)."""
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.cache: dict[int, np.ndarray] = {}
+
+    def __call__(self, j: int) -> np.ndarray:
+        col = self.cache.get(j)
+        if col is None:
+            col = self.problem.columns([j])[:, 0]
+            self.cache[j] = col
+        return col
+
+
+class _Correlations:
+    """The correlations ``C_G = Aᵀ W R_G`` of each running group of channels.
+
+    They are computed from the residual (one product with all stale groups' channels), then *updated*:
+    a step that removes ``d bᵀ`` from a group's residual (OMP: the new orthonormal direction
+    ``q = (a − P_S a) / ‖a − P_S a‖_w`` times ``z = qᵀ W Y``; MP: the atom times its coefficient step)
+    removes ``(Aᵀ W d) bᵀ`` from its correlations, so a step costs one product with one vector per
+    group — batched over the groups — whatever the number of channels. The updates accumulate
+    round-off (of order ``ε √t ‖Y‖`` after ``t`` updates, ε the unit round-off of the product dtype), so the
+    correlations are recomputed from the residual every ``REFRESH_EVERY`` (float64) or
+    ``REFRESH_EVERY_LOW`` (float32) steps of a group, and at every step once its residual is below
+    ``REFRESH_RTOL · ‖Y‖``, where that round-off could matter for the choice of atoms.
+    """
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.every = REFRESH_EVERY if problem.correlation_dtype == np.float64 else REFRESH_EVERY_LOW
+
+    def due(self, g) -> bool:
+        return (g.C is None or g.since_refresh >= self.every
+                or g.residual <= REFRESH_RTOL * g.norm_y)
+
+    def refresh(self, groups, R: np.ndarray) -> None:
+        stale = [g for g in groups if self.due(g)]
+        if not stale:
+            return
+        C = self.problem.correlate(R[:, np.concatenate([g.channels for g in stale])])
+        offset = 0
+        for g in stale:
+            width = g.channels.size
+            g.C = np.array(C[:, offset:offset + width])
+            g.since_refresh = 0
+            offset += width
+
+    def update(self, directions) -> None:
+        """``directions``: ``(group, d (n_r,), b (c_g,))`` for each group whose residual lost ``d bᵀ``."""
+        if not directions:
+            return
+        U = self.problem.correlate(np.column_stack([d for _, d, _ in directions]))
+        for i, (g, _, b) in enumerate(directions):
+            g.C -= np.outer(U[:, i], b)
+            g.since_refresh += 1
+
+
+class _OMPGroup:
+    def __init__(self, channels: np.ndarray, Y: np.ndarray, norm_y: float, capacity: int):
+        self.channels = channels
+        self.Y = Y
+        self.norm_y = norm_y
+        self.capacity = capacity
+        self.cols = np.zeros((Y.shape[0], capacity), order="F")  # selected atoms, contiguous columns
+        self.Z = np.zeros((capacity, Y.shape[1]))  # L Z = A_Sᵀ W Y, one row per atom
+        self.chol = ProgressiveCholesky(capacity)
+        self.X = np.zeros((0, Y.shape[1]))
+        self.support: list[int] = []
+        self.first_step: list[int] = []
+        self.history = [norm_y]
+        self.selected = np.zeros(0, dtype=np.int64)
+        self.done = False
+        self.residual = norm_y
+        self.C = None
+        self.since_refresh = 0
+
+    def grow(self):
+        k = len(self.support)
+        if k == self.cols.shape[1]:
+            cols = np.zeros((self.cols.shape[0], 2 * k), order="F")
+            cols[:, :k] = self.cols
+            Z = np.zeros((2 * k, self.Z.shape[1]))
+            Z[:k] = self.Z
+            self.cols, self.Z = cols, Z
+
+    def result(self) -> GroupResult:
+        return GroupResult(self.channels, self.support, self.first_step, self.X, self.history)
+
+
+def orthogonal_pursuit(problem: Problem, groups: list[np.ndarray], max_atoms: int, tol: float | None,
+                       owner: str) -> list[GroupResult]:
+    """OMP (groups of one channel) or S-OMP (one group of all channels): see the module doc."""
+    Y = problem.Y
+    R = Y.copy()
+    inv = _inverse_norms(problem)
+    columns = _Columns(problem)
+    tracker = _Correlations(problem)
+    states = []
+    for ch in groups:
+        Yg = Y[:, ch]
+        g = _OMPGroup(ch, Yg, problem.norm(Yg), min(max_atoms, 64))
+        g.done = g.norm_y == 0.0 or (tol is not None and tol >= 1.0)
+        states.append(g)
+    dependent = []
+    step = 0
+    while True:
+        active = [g for g in states if not g.done]
+        if not active:
+            break
+        step += 1
+        tracker.refresh(active, R)
+        picks = []
+        for g in active:
+            score = np.abs(g.C).sum(axis=1) * inv
+            score[g.selected] = -1.0
+            j = int(np.argmax(score))
+            if not score[j] > ZERO_RTOL * g.norm_y:
+                g.done = True
+                continue
+            picks.append((g, j, columns(j)))
+        directions = []
+        with small_ops():
+            for g, j, a in picks:
+                wa = problem.weighted(a)
+                k = len(g.support)
+                v = g.chol.append(g.cols[:, :k].T @ wa, float(wa @ a))
+                if v is None:
+                    g.done = True
+                    dependent.append((j, k))
+                    continue
+                pivot = g.chol.diagonal(k)
+                g.grow()
+                g.cols[:, k] = a
+                # forward substitution, one row: z_k = (a_kᵀ W Y − L[k, :k] Z[:k]) / L[k, k]
+                z = (wa @ g.Y - v @ g.Z[:k]) / pivot
+                g.Z[k] = z
+                g.support.append(j)
+                g.first_step.append(step)
+                g.selected = np.append(g.selected, j)
+                g.X = g.chol.back_solve(g.Z[: k + 1])
+                Rg = g.Y - g.cols[:, : k + 1] @ g.X
+                R[:, g.channels] = Rg
+                g.residual = rn = problem.norm(Rg)
+                g.history.append(rn)
+                if (k + 1 >= max_atoms or (tol is not None and rn <= tol * g.norm_y)
+                        or rn <= ZERO_RTOL * g.norm_y):
+                    g.done = True
+                elif not tracker.due(g):
+                    # the residual lost its component along q = (a − P_S a) / ‖a − P_S a‖_w, the new orthonormal
+                    # direction: R ← R − q zᵀ, hence Aᵀ W R ← Aᵀ W R − (Aᵀ W q) zᵀ
+                    u = g.chol.back_solve_previous(v)
+                    q = (a - g.cols[:, :k] @ u) / pivot if k else a / pivot
+                    directions.append((g, q, z))
+        tracker.update(directions)
+    if dependent:
+        j, k = dependent[0]
+        warnings.warn(
+            f"{owner}: stopped after {k} atoms (of at most {max_atoms}) because the best next atom ({j}) is "
+            "linearly dependent on the selected ones on the observed rows; the residual is as small as these "
+            "atoms make it and a requested tol may not be met",
+            PursuitWarning, stacklevel=3,
+        )
+    return [g.result() for g in states]
+
+
+class _MPGroup:
+    def __init__(self, channels: np.ndarray, Y: np.ndarray, norm_y: float):
+        self.channels = channels
+        self.Y = Y
+        self.norm_y = norm_y
+        self.residual = norm_y
+        self.coef: dict[int, np.ndarray] = {}
+        self.first: dict[int, int] = {}
+        self.history = [norm_y]
+        self.iters = 0
+        self.done = False
+        self.C = None
+        self.since_refresh = 0
+
+
+def matching_pursuit(problem: Problem, groups: list[np.ndarray], max_atoms: int, max_iter: int,
+                     tol: float | None, owner: str) -> list[GroupResult]:
+    """MP (groups of one channel) or S-MP (one group of all channels).
+
+    Each iteration adds to the selected atom's coefficients the projection of the residual on it,
+    ``⟨r, a⟩_w / ‖a‖²_w`` (computed in float64 whatever the correlation dtype), and subtracts it from the
+    residual; an atom may be selected again, its coefficients summed. ``max_iter`` bounds the
+    iterations and ``max_atoms`` the distinct atoms (a new atom beyond it stops the group).
+    """
+    Y = problem.Y
+    R = Y.copy()
+    inv = _inverse_norms(problem)
+    columns = _Columns(problem)
+    tracker = _Correlations(problem)
+    states = []
+    for ch in groups:
+        Yg = Y[:, ch]
+        g = _MPGroup(ch, Yg, problem.norm(Yg))
+        g.done = g.norm_y == 0.0 or (tol is not None and tol >= 1.0)
+        states.append(g)
+    step = 0
+    while True:
+        active = [g for g in states if not g.done]
+        if not active:
+            break
+        step += 1
+        tracker.refresh(active, R)
+        picks = []
+        for g in active:
+            score = np.abs(g.C).sum(axis=1) * inv
+            j = int(np.argmax(score))
+            if not score[j] > ZERO_RTOL * g.norm_y or (j not in g.coef and len(g.coef) >= max_atoms):
+                g.done = True
+                continue
+            picks.append((g, j, columns(j)))
+        directions = []
+        with small_ops():
+            for g, j, a in picks:
+                wa = problem.weighted(a)
+                Rg = R[:, g.channels]
+                coef = (wa @ Rg) / float(wa @ a)
+                if j in g.coef:
+                    g.coef[j] = g.coef[j] + coef
+                else:
+                    g.coef[j] = coef
+                    g.first[j] = step
+                Rg = Rg - np.outer(a, coef)
+                R[:, g.channels] = Rg
+                g.residual = rn = problem.norm(Rg)
+                g.history.append(rn)
+                g.iters += 1
+                if (g.iters >= max_iter or (tol is not None and rn <= tol * g.norm_y)
+                        or rn <= ZERO_RTOL * g.norm_y):
+                    g.done = True
+                elif not tracker.due(g):
+                    directions.append((g, a, coef))
+        tracker.update(directions)
+    results = []
+    for g in states:
+        support = list(g.coef)
+        X = np.array([g.coef[j] for j in support]).reshape(len(support), g.channels.size)
+        history = list(g.history)
+        if support:  # the exact final residual (the updates above accumulate round-off)
+            A_S = np.column_stack([columns(j) for j in support])
+            history[-1] = problem.norm(g.Y - A_S @ X)
+        results.append(GroupResult(g.channels, support, [g.first[j] for j in support], X, history))
+    return results

@@ -1,0 +1,124 @@
+"""Greedy pursuits: ``mp``, ``smp``, ``omp`` and ``somp``.
+
+All four solve ``min ‖Y − A X‖²_w`` over the observed rows, in the dictionary's inner product ``w``
+(``Atoms.inner_product``; Euclidean for an ndarray), with a sparse ``X``:
+
+* ``omp``: orthogonal matching pursuit, each channel on its own (the support is the union of the
+  channels' supports); least squares on the selected atoms by a progressive Cholesky factorization of
+  their Gram matrix (one triangular solve per new atom, never refactored, the full ``AᵀA`` never formed);
+* ``somp``: simultaneous OMP (the method's Algorithm 1): one support shared by all channels, the atom
+  maximizing ``Σ_c |⟨r_c, a⟩_w| / ‖a‖_w``;
+* ``mp`` / ``smp``: matching pursuit and its simultaneous version: only the selected atom's
+  coefficient changes (by the projection of the residual on it); atoms may be selected again.
+
+Stopping: ``n_atoms`` bounds the support; ``tol`` stops when ``‖R‖_w ≤ tol·‖Y‖_w`` (relative;
+per channel for ``omp``/``mp``, Frobenius over all channels for ``somp``/``smp``); with neither, 10% of
+the observed rows (at least 1, at most ``m``) atoms; see the package documentation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from specframe.interfaces import Solver, SparseCode
+
+from . import _validation as check
+from ._code import assemble, channel_groups
+from ._greedy import matching_pursuit, orthogonal_pursuit, resolve_budget
+from ._problem import prepare
+
+
+class _Greedy(Solver):
+    simultaneous = False
+
+    def _setup(self, atoms, Y, rows, n_atoms, tol):
+        problem, k, t = prepare(atoms, Y, rows, n_atoms, tol, owner=self.name,
+                                correlation_dtype=check.correlation_dtype(self.correlation_dtype, self.name))
+        budget = resolve_budget(k, t, problem.m, problem.n_rows)
+        groups = channel_groups(problem.Y.shape[1], self.simultaneous)
+        return problem, budget, t, groups
+
+
+class OMP(_Greedy):
+    """Orthogonal matching pursuit, each channel independently.
+
+    Parameters
+    ----------
+    correlation_dtype : 'float64' (default) or 'float32' (or the numpy types)
+        Dtype of the correlations ``Aᵀ (w ∘ R)`` that choose the atoms. float32 halves the memory
+        traffic of the dominant product; least squares, residuals and coefficients stay float64. For a
+        float64 ndarray dictionary, float32 makes one float32 copy of it per solve (pass a float32
+        array to avoid it; for an :class:`~specframe.interfaces.Atoms` operator the residual is passed
+        as float32 and the operator computes in that dtype if it supports it).
+    """
+
+    name = "omp"
+    summary = "orthogonal matching pursuit (progressive Cholesky), each channel on its own"
+    tags = {"exact_recovery": True, "deterministic": True, "simultaneous": False, "monotone_residuals": True}
+
+    def __init__(self, correlation_dtype="float64"):
+        check.correlation_dtype(correlation_dtype, type(self).name)
+        self.correlation_dtype = correlation_dtype
+
+    def solve(self, atoms, Y, *, rows=None, n_atoms=None, tol=None) -> SparseCode:
+        problem, budget, t, groups = self._setup(atoms, Y, rows, n_atoms, tol)
+        results = orthogonal_pursuit(problem, groups, budget, t, self.name)
+        return assemble(results, problem.Y.shape[1])
+
+
+class SOMP(OMP):
+    """Simultaneous orthogonal matching pursuit: one support for all channels (Algorithm 1).
+
+    Selects ``argmax_j Σ_c |⟨r_c, a_j⟩_w| / ‖a_j‖_w`` and refits all channels by least squares on the
+    shared support. With one channel it is :class:`OMP`. Parameters as :class:`OMP`.
+    """
+
+    name = "somp"
+    summary = "simultaneous orthogonal matching pursuit: one support shared by all channels"
+    tags = {"exact_recovery": True, "deterministic": True, "simultaneous": True, "monotone_residuals": True}
+    simultaneous = True
+
+
+class MP(_Greedy):
+    """Matching pursuit, each channel independently.
+
+    Parameters
+    ----------
+    correlation_dtype : 'float64' (default) or 'float32'
+        As for :class:`OMP` (only the choice of atoms uses it; coefficient updates are float64).
+    max_iter : int or None
+        Number of iterations (selections). ``None`` (default): as many as the support bound, i.e.
+        ``n_atoms`` when given — classic MP with ``n_atoms`` steps, so the support has at most
+        ``n_atoms`` atoms. A larger ``max_iter`` lets MP keep refining (re-selecting atoms) while the
+        support stays within ``n_atoms``: a new atom beyond it stops the channel.
+
+    The support lists each selected atom once (first selection order) with its summed coefficients.
+    """
+
+    name = "mp"
+    summary = "matching pursuit (atoms may be re-selected; coefficients summed), each channel on its own"
+    tags = {"exact_recovery": False, "deterministic": True, "simultaneous": False, "monotone_residuals": True}
+
+    def __init__(self, correlation_dtype="float64", max_iter=None):
+        check.correlation_dtype(correlation_dtype, type(self).name)
+        check.integer(max_iter, "max_iter", type(self).name, minimum=1, allow_none=True)
+        self.correlation_dtype = correlation_dtype
+        self.max_iter = max_iter
+
+    def solve(self, atoms, Y, *, rows=None, n_atoms=None, tol=None) -> SparseCode:
+        problem, budget, t, groups = self._setup(atoms, Y, rows, n_atoms, tol)
+        max_iter = budget if self.max_iter is None else int(self.max_iter)
+        results = matching_pursuit(problem, groups, budget, max_iter, t, self.name)
+        return assemble(results, problem.Y.shape[1])
+
+
+class SMP(MP):
+    """Simultaneous matching pursuit: one atom per iteration for all channels. Parameters as :class:`MP`.
+
+    On an orthonormal dictionary it gives the same code as :class:`SOMP` (the method, section 3.3.1).
+    """
+
+    name = "smp"
+    summary = "simultaneous matching pursuit: one atom per iteration shared by all channels"
+    tags = {"exact_recovery": False, "deterministic": True, "simultaneous": True, "monotone_residuals": True}
+    simultaneous = True

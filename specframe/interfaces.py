@@ -135,11 +135,14 @@ class Atoms(abc.ABC):
     check shapes. ``A @ X`` takes ``(m,)`` or ``(m, c)``; ``A.T @ R`` takes ``(n,)`` or ``(n, c)``.
     ``metadata`` maps names (``kind``, ``scale``, ``centre``, ``index``) to ``(m,)`` arrays.
     ``inner_product`` is ``None`` for the Euclidean one or an ``(n,)`` diagonal weight (mass).
+    ``unit_norm`` is ``True`` when every atom has norm 1 in that inner product (or is identically
+    zero), exactly up to round-off, so that solvers need not compute the norms.
     """
 
     shape: tuple[int, int]
     metadata: Mapping[str, np.ndarray]
     inner_product: np.ndarray | None = None
+    unit_norm: bool = False
 
     def __init__(self, shape: tuple[int, int], metadata: Mapping[str, np.ndarray] | None = None,
                  inner_product: np.ndarray | None = None):

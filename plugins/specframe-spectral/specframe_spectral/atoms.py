@@ -90,6 +90,7 @@ class FilterBankAtoms(Atoms):
         self.mass = _readonly(np.asarray(bank.mass, dtype=np.float64))
         self.dtype = np.dtype(dtype)
         self.norm_method = norm_method
+        self.unit_norm = norm_method in ("spectral", "chebyshev-exact")  # sketched norms are not exact
         self.filter_bank = bank
 
     # --- the kernels ---------------------------------------------------------------------------
@@ -255,6 +256,7 @@ class EigenvectorAtoms(Atoms):
         super().__init__(vectors.shape, metadata, _weight(mass))
         self.vectors = _readonly(vectors)
         self.eigenvalues = _readonly(np.asarray(eigenvalues, dtype=np.float64))
+        self.unit_norm = True  # M-orthonormal eigenvectors
         self.dtype = np.dtype(dtype)
         self._low = vectors.astype(self.dtype) if self.dtype != np.float64 else self.vectors
 
@@ -295,6 +297,7 @@ class StackedAtoms(Atoms):
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         metadata = {k: np.concatenate([np.asarray(p.metadata[k]) for p in parts]) for k in keys}
         super().__init__((n, int(self.offsets[-1])), metadata, w0)
+        self.unit_norm = all(p.unit_norm for p in parts)
 
     def _matmat(self, x: np.ndarray) -> np.ndarray:
         out = np.zeros((self.shape[0], x.shape[1]))

@@ -464,3 +464,18 @@ def test_package_exports():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         SGW().get_tags()
+
+
+@pytest.mark.parametrize("name", ["mhb", "sgw", "sgw_mhb"])
+def test_declared_unit_norm_is_true(name):
+    """Atoms that declare ``unit_norm`` (so solvers skip computing norms) really have unit M-norm."""
+    from specframe import Shape, registry, shapes
+
+    shape = Shape(shapes.bumpy_sphere(subdivisions=1), cache=False)
+    A = registry.create("dictionary", name).build(shape)
+    assert A.unit_norm
+    cols = A.dense()
+    w = np.ones(shape.n_vertices) if A.inner_product is None else A.inner_product
+    norms = np.sqrt((w[:, None] * cols**2).sum(axis=0))
+    alive = norms > 1e-12
+    np.testing.assert_allclose(norms[alive], 1.0, atol=1e-10)

@@ -28,13 +28,13 @@ bank (lower end ``2/λmax``) is ``Abspline(G, Nf=J+1, lpfactor=20, scales=sgw_sc
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
 
 from .errors import ParameterError
+from .params import check_float, check_int
 
 __all__ = [
     "SGW_GAMMA",
@@ -55,28 +55,15 @@ SGW_GAMMA = 1.0 + 2.0 * math.sqrt(3.0) / 9.0
 # --- parameter checks (shared by specframe.chebyshev and specframe.kernels) ----------------------
 
 def _finite_positive(value: Any, name: str, *, allow_zero: bool = False) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ParameterError(f"{name} must be a real number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        raise ParameterError(f"{name} must be a finite {'non-negative' if allow_zero else 'positive'} number, got {value!r}")
-    return v
+    return check_float(name, value, low=0.0, low_open=not allow_zero)
 
 
 def _int_param(value: Any, name: str, minimum: int) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ParameterError(f"{name} must be an integer, got {value!r} of type {type(value).__name__}")
-    v = int(value)
-    if v < minimum:
-        raise ParameterError(f"{name} must be at least {minimum}, got {v}")
-    return v
+    return check_int(name, value, low=minimum)
 
 
 def _check_tol(tol: Any) -> float:
-    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, numbers.Real) or not math.isfinite(float(tol)) \
-            or float(tol) <= 0:
-        raise ParameterError(f"tol must be a positive finite number, got {tol!r}")
-    return float(tol)
+    return check_float("tol", tol, low=0.0, low_open=True)
 
 
 # --- kernels --------------------------------------------------------------------------------------

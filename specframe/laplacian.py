@@ -49,8 +49,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import MeshError, ParameterError
+from .errors import MeshError
 from .interfaces import Laplacian, LaplacianMatrices
+from .params import check_choice
 
 if TYPE_CHECKING:  # pragma: no cover
     from .mesh import Mesh
@@ -110,14 +111,6 @@ def _as_vertices(vertices) -> np.ndarray:
         bad = int(np.flatnonzero(~finite)[0])
         raise MeshError(f"vertex {bad} has a non-finite coordinate {V[bad].tolist()}")
     return V
-
-
-def _check_mass(mass) -> str:
-    if not isinstance(mass, str) or mass not in MASS_TYPES:
-        raise ParameterError(
-            f"mass must be one of {', '.join(repr(m) for m in MASS_TYPES)}, got {mass!r}"
-        )
-    return mass
 
 
 def floor_mass(mass, where=None) -> np.ndarray:
@@ -239,7 +232,7 @@ def cotangent_laplacian(vertices, faces, mass: str = "voronoi") -> LaplacianMatr
     Degenerate faces (see :func:`degenerate_faces`) are left out of both matrices; vertices left
     without mass get a floor mass (``MASS_FLOOR_RATIO`` × mean positive mass, or 1).
     """
-    _check_mass(mass)
+    check_choice("mass", mass, MASS_TYPES)
     V = _as_vertices(vertices)
     n = V.shape[0]
     F = _as_faces(faces, n)
@@ -330,7 +323,7 @@ class CotangentLaplacian(Laplacian):
     tags = {"uses_geometry": True}
 
     def __init__(self, mass: str = "voronoi"):
-        _check_mass(mass)
+        check_choice("mass", mass, MASS_TYPES)
         self.mass = mass
 
     def build(self, mesh: "Mesh") -> LaplacianMatrices:

@@ -370,13 +370,20 @@ def _check_one_warning(ws, directory):
     assert "SPECFRAME_CACHE" in message
 
 
+def _refused_with_one_warning(cache, n=4, directory=None):
+    """``_several_calls``: every store is refused, with one warning naming the directory (default
+    ``cache.directory``); returns the warnings."""
+    results, ws = _several_calls(cache, n)
+    assert results == [False] * n
+    _check_one_warning(ws, cache.directory if directory is None else directory)
+    return ws
+
+
 def test_directory_that_cannot_be_created(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a directory")
     cache = ArrayCache(blocker / "cache")
-    results, ws = _several_calls(cache)
-    assert results == [False] * 4
-    _check_one_warning(ws, cache.directory)
+    _refused_with_one_warning(cache)
     assert cache.info()["writable"] is False
 
 
@@ -385,9 +392,7 @@ def test_permission_error_on_rename(cache, monkeypatch):
         raise PermissionError(errno.EACCES, "Permission denied", str(dst))
 
     monkeypatch.setattr(cache_mod.os, "replace", deny)
-    results, ws = _several_calls(cache)
-    assert results == [False] * 4
-    _check_one_warning(ws, cache.directory)
+    ws = _refused_with_one_warning(cache)
     assert "Permission denied" in str(ws[0].message)
     assert _temp_files(cache.directory) == []
     assert not any(cache.directory.rglob("*.h5"))
@@ -398,9 +403,7 @@ def test_disk_full(cache, monkeypatch):
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(cache_mod.os, "fsync", full)
-    results, ws = _several_calls(cache)
-    assert results == [False] * 4
-    _check_one_warning(ws, cache.directory)
+    ws = _refused_with_one_warning(cache)
     assert "No space left on device" in str(ws[0].message)
     assert _temp_files(cache.directory) == []
     # a second cache on the same directory in this process stays quiet too
@@ -434,9 +437,7 @@ def test_disk_full_during_hdf5_write(cache, monkeypatch):
         return FullFile(fh) if "b" in mode else fh  # the HDF5 temp file, not the marker
 
     monkeypatch.setattr(cache_mod.os, "fdopen", fdopen)
-    results, ws = _several_calls(cache, n=2)
-    assert results == [False, False]
-    _check_one_warning(ws, cache.directory)
+    _refused_with_one_warning(cache, n=2)
     assert _temp_files(cache.directory) == []
 
 
@@ -460,9 +461,7 @@ def test_read_only_directory_real_chmod(tmp_path):
     directory.chmod(0o500)
     try:
         cache = ArrayCache(directory)
-        results, ws = _several_calls(cache)
-        assert results == [False] * 4
-        _check_one_warning(ws, directory)
+        _refused_with_one_warning(cache, directory=directory)
     finally:
         directory.chmod(0o700)
 

@@ -60,28 +60,28 @@ def rel_errors(values, ref, mass):
     return np.array([np.max(mnorm(values[j] - ref[j], mass) / mnorm(ref[j], mass)) for j in range(len(ref))])
 
 
-@pytest.fixture(scope="module")
-def small():
-    """bumpy_sphere(2): 162 vertices, irregular; graph and cotangent operators and full bases."""
-    shape = Shape(shapes.bumpy_sphere(2), cache=False)
+def operators(mesh):
+    """``{"shape", "graph", "cotangent"}``: the shape, and each Laplacian's ``W``, mass, full basis and
+    ``lmax`` (1.01 × the largest eigenvalue)."""
+    shape = Shape(mesh, cache=False)
     out = {"shape": shape}
     for name in ("graph", "cotangent"):
         L = shape.laplacian(name)
         B = full_basis(L.stiffness, L.mass)
         out[name] = SimpleNamespace(W=L.stiffness, mass=L.mass, basis=B, lmax=1.01 * B.values[-1])
     return out
+
+
+@pytest.fixture(scope="module")
+def small():
+    """bumpy_sphere(2): 162 vertices, irregular; graph and cotangent operators and full bases."""
+    return operators(shapes.bumpy_sphere(2))
 
 
 @pytest.fixture(scope="module")
 def medium():
     """bumpy_sphere(3): 642 vertices."""
-    shape = Shape(shapes.bumpy_sphere(3), cache=False)
-    out = {"shape": shape}
-    for name in ("graph", "cotangent"):
-        L = shape.laplacian(name)
-        B = full_basis(L.stiffness, L.mass)
-        out[name] = SimpleNamespace(W=L.stiffness, mass=L.mass, basis=B, lmax=1.01 * B.values[-1])
-    return out
+    return operators(shapes.bumpy_sphere(3))
 
 
 def pygsp_graph(W):

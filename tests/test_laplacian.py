@@ -9,9 +9,7 @@ vertices) staying finite; the plugin classes' parameters.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import types
 
 import numpy as np
 import pytest
@@ -23,6 +21,7 @@ from hypothesis import strategies as st
 
 from specframe.errors import MeshError, ParameterError
 from specframe.interfaces import Laplacian, LaplacianMatrices
+from specframe.kernels import single_thread_blas
 from specframe.laplacian import (
     DEGENERATE_RTOL,
     MASS_FLOOR_RATIO,
@@ -33,32 +32,14 @@ from specframe.laplacian import (
     floor_mass,
     graph_laplacian,
 )
+from specframe.testing.meshes import stand_in_mesh
 
 igl = pytest.importorskip("igl")
 
 REAL_MESHES = ["cow.obj", "fandisk.obj", "bunny-small.obj"]
 
 
-def one_blas_thread():
-    """Dense LAPACK calls single-threaded: OpenBLAS's spinning threads are ~100x slower when the
-    machine's cores are busy with other work (seen here: 0.02 s -> 3.7 s for a 642² eigvalsh)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 # --- helpers ------------------------------------------------------------------------------------
-
-
-def stand_in_mesh(V, F):
-    """A duck-typed mesh with read-only ``vertices``/``faces`` and ``n_vertices`` (like specframe.Mesh)."""
-    V = np.array(V, dtype=np.float64)
-    F = np.array(F, dtype=np.int64)
-    V.flags.writeable = False
-    F.flags.writeable = False
-    return types.SimpleNamespace(vertices=V, faces=F, n_vertices=int(V.shape[0]))
 
 
 def rel_diff(A, B) -> float:
@@ -142,7 +123,7 @@ def check_invariants(L: LaplacianMatrices, n: int, *, positive_diagonal=True, ps
     assert np.all(d > 0) if positive_diagonal else np.all(d >= 0)
     assert np.all(m > 0)
     if psd_dense:
-        with one_blas_thread():
+        with single_thread_blas():
             lam = la.eigvalsh(W.toarray())
         assert lam[0] >= -1e-10 * scale, lam[0]
 
@@ -312,7 +293,7 @@ def sphere_spectrum(sub: int, mass: str) -> np.ndarray:
     # cannot miss a copy of a (nearly) repeated eigenvalue. ~0.9 s for n = 2562.
     s = 1.0 / np.sqrt(L.mass)
     A = L.stiffness.multiply(s[:, None]).multiply(s[None, :]).toarray()
-    with one_blas_thread():
+    with single_thread_blas():
         return la.eigh(A, subset_by_index=[0, 36], eigvals_only=True)
 
 

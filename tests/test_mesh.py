@@ -68,15 +68,23 @@ def test_missing_file(tmp_path):
         Mesh.load(tmp_path / "nope.obj")
 
 
-def test_unsupported_format(tmp_path):
-    path = write(tmp_path, "m.xyz", "1 2 3\n")
-    with pytest.raises(MeshFileError, match=r"m\.xyz.*supported formats are .obj"):
-        Mesh.load(path)
-
-
-def test_no_faces(tmp_path):
-    path = write(tmp_path, "pts.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n")
-    with pytest.raises(MeshError, match=r"pts\.obj: the mesh has no faces \(3 vertices\)"):
+@pytest.mark.parametrize("name, text, error, match", [
+    pytest.param("m.xyz", "1 2 3\n", MeshFileError, r"m\.xyz.*supported formats are .obj", id="unsupported_format"),
+    pytest.param("pts.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n",
+                 MeshError, r"pts\.obj: the mesh has no faces \(3 vertices\)", id="no_faces"),
+    pytest.param("oor.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n",
+                 MeshError, r"oor\.obj:5: face 1 references vertex 8, but the mesh has 3 vertices",
+                 id="face_index_out_of_range_obj"),
+    pytest.param("oor.off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 7\n",
+                 MeshError, r"oor\.off:7: face 1 references vertex 7", id="face_index_out_of_range_off"),
+    pytest.param("zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n",
+                 MeshFileError, r"zero\.obj:4: .*start at 1", id="obj_index_zero"),
+    pytest.param("t.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n", MeshFileError, "truncated", id="truncated_off"),
+])
+def test_file_errors(tmp_path, name, text, error, match):
+    """The error names the file (and the line and element where there is one)."""
+    path = write(tmp_path, name, text)
+    with pytest.raises(error, match=match):
         Mesh.load(path)
 
 
@@ -87,27 +95,9 @@ def test_non_finite_coordinates(tmp_path, bad):
         Mesh.load(path)
 
 
-def test_face_index_out_of_range_obj(tmp_path):
-    path = write(tmp_path, "oor.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n")
-    with pytest.raises(MeshError, match=r"oor\.obj:5: face 1 references vertex 8, but the mesh has 3 vertices"):
-        Mesh.load(path)
-
-
-def test_face_index_out_of_range_off(tmp_path):
-    path = write(tmp_path, "oor.off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 7\n")
-    with pytest.raises(MeshError, match=r"oor\.off:7: face 1 references vertex 7"):
-        Mesh.load(path)
-
-
 def test_negative_face_index_in_arrays():
     with pytest.raises(MeshError, match="face 1 references vertex -1"):
         Mesh(TETRA_V, np.array([[0, 1, 2], [0, 1, -1]]))
-
-
-def test_obj_index_zero(tmp_path):
-    path = write(tmp_path, "zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n")
-    with pytest.raises(MeshFileError, match=r"zero\.obj:4: .*start at 1"):
-        Mesh.load(path)
 
 
 def test_face_repeating_a_vertex_and_the_fix(tmp_path):
@@ -116,12 +106,6 @@ def test_face_repeating_a_vertex_and_the_fix(tmp_path):
         Mesh.load(path)
     mesh = Mesh.load(path, drop_collapsed_faces=True)
     assert mesh.n_faces == 1
-
-
-def test_truncated_off(tmp_path):
-    path = write(tmp_path, "t.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n")
-    with pytest.raises(MeshFileError, match="truncated"):
-        Mesh.load(path)
 
 
 def test_garbage_binary_ply(tmp_path):

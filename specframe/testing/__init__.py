@@ -17,9 +17,9 @@ says what was wrong and on which input. Outside pytest (or for a quick look)::
 
 raises one :class:`~specframe.errors.ConformanceError` listing every failing check (its
 ``failures`` attribute maps check names to messages; ``passed`` lists the others). A class is
-accepted in place of an instance when all its parameters have defaults. With the pytest plugin
-``specframe.testing.plugin`` enabled (``pytest_plugins = ["specframe.testing.plugin"]`` in a
-``conftest.py``), the ``conformance`` fixture does the same inside a test: ``conformance(MySignal())``.
+accepted in place of an instance when all its parameters have defaults. Inside a test, the
+``conformance`` fixture of specframe's pytest plugin (:mod:`specframe.testing.plugin`, loaded wherever
+specframe is installed) does the same: ``conformance(MySignal())``.
 
 The checks run on tiny generated meshes (:func:`tiny_meshes`: a tetrahedron, an octahedron, a torus,
 an icosphere, an irregular sphere and a hemisphere with a boundary, 4 to 89 vertices) and on small

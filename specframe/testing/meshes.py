@@ -13,11 +13,15 @@ output on the transformed mesh must be:
   ``perm[i]`` of the input, so a per-vertex signal ``s`` must become ``s[perm]``;
 * :func:`jittered` moves every vertex a little, keeping the faces (the geometry changes, the
   connectivity does not).
+
+:func:`stand_in_mesh` wraps raw arrays, unvalidated, in what a Laplacian's ``build`` reads from a
+:class:`Mesh`: for testing a Laplacian on input a ``Mesh`` refuses (collapsed or non-manifold faces).
 """
 
 from __future__ import annotations
 
 import functools
+import types
 
 import numpy as np
 
@@ -152,3 +156,13 @@ def jittered(mesh: Mesh, seed: int = 0, amount: float = 0.15) -> Mesh:
     h = float(np.linalg.norm(mesh.vertices[E[:, 0]] - mesh.vertices[E[:, 1]], axis=1).mean())
     step = rng.uniform(-1.0, 1.0, size=mesh.vertices.shape) * (amount * h / np.sqrt(3.0))
     return mesh.with_vertices(mesh.vertices + step)
+
+
+def stand_in_mesh(V, F) -> types.SimpleNamespace:
+    """A duck-typed mesh with read-only ``vertices`` (float64) and ``faces`` (int64) copies of ``V``
+    and ``F``, and ``n_vertices``, like :class:`Mesh` but without its validation."""
+    V = np.array(V, dtype=np.float64)
+    F = np.array(F, dtype=np.int64)
+    V.flags.writeable = False
+    F.flags.writeable = False
+    return types.SimpleNamespace(vertices=V, faces=F, n_vertices=int(V.shape[0]))

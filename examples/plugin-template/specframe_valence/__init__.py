@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from specframe.errors import ParameterError
 from specframe.interfaces import Signal
+from specframe.params import check_bool, check_float
 
 __version__ = "0.1.0"
 
@@ -32,10 +32,9 @@ class Valence(Signal):
     tags = {"isometry_invariant": True}
 
     def __init__(self, deficit: bool = False, scale: float = 1.0):
-        if not isinstance(deficit, bool):
-            raise ParameterError(f"deficit must be True or False, got {deficit!r}")
-        if not (isinstance(scale, (int, float)) and np.isfinite(scale) and scale > 0):
-            raise ParameterError(f"scale must be a positive number, got {scale!r}")
+        # validate every parameter (a ParameterError names it), then store it unchanged
+        check_bool("deficit", deficit)
+        check_float("scale", scale, low=0.0, low_open=True)  # a finite number > 0
         self.deficit = deficit
         self.scale = scale
 

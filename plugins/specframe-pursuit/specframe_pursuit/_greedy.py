@@ -20,7 +20,6 @@ any more; (OMP) the next atom is linearly dependent on the selected ones (a :cla
 
 from __future__ import annotations
 
-import contextlib
 import warnings
 
 import numpy as np
@@ -40,26 +39,15 @@ REFRESH_EVERY_LOW = 8
 REFRESH_RTOL = 1e-6
 
 
-_controller = None
-
-
 def small_ops():
     """A context in which BLAS runs single-threaded: the per-step bookkeeping of a pursuit (triangular
     solves of size k, products with the k selected atoms) never gains from threads, and with OpenBLAS
     on a busy machine every threaded small call can wait for a core (10-50× slower measured on the
     project's two shared cores). The products with the whole dictionary keep the caller's setting.
     A no-op when threadpoolctl is not installed."""
-    global _controller
-    if _controller is None:
-        try:
-            from threadpoolctl import ThreadpoolController
+    from specframe.kernels import single_thread_blas  # here: importing the plugin stays light
 
-            _controller = ThreadpoolController()
-        except Exception:  # pragma: no cover - threadpoolctl missing or failing
-            _controller = False
-    if _controller is False:
-        return contextlib.nullcontext()
-    return _controller.limit(limits=1, user_api="blas")
+    return single_thread_blas()
 
 
 def resolve_budget(n_atoms: int | None, tol: float | None, m: int, n_rows: int) -> int:
@@ -139,6 +127,70 @@ class _Correlations:
             g.since_refresh += 1
 
 
+class _Run:
+    """What both pursuits share: the residual ``R`` of all channels, the atoms' inverse norms, the atoms
+    evaluated so far, the correlation tracker and the state of each group (``new_group(channels, Y_G,
+    ‖Y_G‖_w)``; a group starts done when ``Y_G`` is zero or ``tol >= 1``)."""
+
+    def __init__(self, problem: Problem, groups: list[np.ndarray], tol: float | None, new_group):
+        self.problem = problem
+        self.tol = tol
+        self.R = problem.Y.copy()
+        self.inv = _inverse_norms(problem)
+        self.columns = _Columns(problem)
+        self.tracker = _Correlations(problem)
+        self.states = []
+        for ch in groups:
+            Yg = problem.Y[:, ch]
+            g = new_group(ch, Yg, problem.norm(Yg))
+            g.done = g.norm_y == 0.0 or (tol is not None and tol >= 1.0)
+            self.states.append(g)
+
+    def run(self, choose, advance) -> None:
+        """Step every running group until all are done.
+
+        At each step, ``choose(g, score)`` gives the atom that group ``g`` selects from the scores
+        ``Σ_c |⟨r_c, a_j⟩_w| / ‖a_j‖_w`` (``None``: the group stops; so does a score that is numerically
+        zero), then ``advance(g, j, a_j, step)`` takes the step (single-threaded BLAS) and returns
+        ``(d, b)`` when the group's residual lost ``d bᵀ`` and its correlations are to be updated (else
+        ``None``).
+        """
+        step = 0
+        while True:
+            active = [g for g in self.states if not g.done]
+            if not active:
+                break
+            step += 1
+            self.tracker.refresh(active, self.R)
+            picks = []
+            for g in active:
+                score = np.abs(g.C).sum(axis=1) * self.inv
+                j = choose(g, score)
+                if j is None or not score[j] > ZERO_RTOL * g.norm_y:
+                    g.done = True
+                    continue
+                picks.append((g, j, self.columns(j)))
+            directions = []
+            with small_ops():
+                for g, j, a in picks:
+                    change = advance(g, j, a, step)
+                    if change is not None:
+                        directions.append((g, *change))
+            self.tracker.update(directions)
+
+    def record(self, g, Rg: np.ndarray, stop: bool) -> bool:
+        """Store the group's new residual ``Rg``; the group is done on ``stop``, when the residual meets
+        ``tol`` or when it is numerically zero. True when its correlations are to be updated by the step
+        (it runs on and they are not due to be recomputed)."""
+        self.R[:, g.channels] = Rg
+        g.residual = rn = self.problem.norm(Rg)
+        g.history.append(rn)
+        if stop or (self.tol is not None and rn <= self.tol * g.norm_y) or rn <= ZERO_RTOL * g.norm_y:
+            g.done = True
+            return False
+        return not self.tracker.due(g)
+
+
 class _OMPGroup:
     def __init__(self, channels: np.ndarray, Y: np.ndarray, norm_y: float, capacity: int):
         self.channels = channels
@@ -174,68 +226,40 @@ class _OMPGroup:
 def orthogonal_pursuit(problem: Problem, groups: list[np.ndarray], max_atoms: int, tol: float | None,
                        owner: str) -> list[GroupResult]:
     """OMP (groups of one channel) or S-OMP (one group of all channels): see the module doc."""
-    Y = problem.Y
-    R = Y.copy()
-    inv = _inverse_norms(problem)
-    columns = _Columns(problem)
-    tracker = _Correlations(problem)
-    states = []
-    for ch in groups:
-        Yg = Y[:, ch]
-        g = _OMPGroup(ch, Yg, problem.norm(Yg), min(max_atoms, 64))
-        g.done = g.norm_y == 0.0 or (tol is not None and tol >= 1.0)
-        states.append(g)
+    run = _Run(problem, groups, tol, lambda ch, Yg, norm_y: _OMPGroup(ch, Yg, norm_y, min(max_atoms, 64)))
     dependent = []
-    step = 0
-    while True:
-        active = [g for g in states if not g.done]
-        if not active:
-            break
-        step += 1
-        tracker.refresh(active, R)
-        picks = []
-        for g in active:
-            score = np.abs(g.C).sum(axis=1) * inv
-            score[g.selected] = -1.0
-            j = int(np.argmax(score))
-            if not score[j] > ZERO_RTOL * g.norm_y:
-                g.done = True
-                continue
-            picks.append((g, j, columns(j)))
-        directions = []
-        with small_ops():
-            for g, j, a in picks:
-                wa = problem.weighted(a)
-                k = len(g.support)
-                v = g.chol.append(g.cols[:, :k].T @ wa, float(wa @ a))
-                if v is None:
-                    g.done = True
-                    dependent.append((j, k))
-                    continue
-                pivot = g.chol.diagonal(k)
-                g.grow()
-                g.cols[:, k] = a
-                # forward substitution, one row: z_k = (a_kᵀ W Y − L[k, :k] Z[:k]) / L[k, k]
-                z = (wa @ g.Y - v @ g.Z[:k]) / pivot
-                g.Z[k] = z
-                g.support.append(j)
-                g.first_step.append(step)
-                g.selected = np.append(g.selected, j)
-                g.X = g.chol.back_solve(g.Z[: k + 1])
-                Rg = g.Y - g.cols[:, : k + 1] @ g.X
-                R[:, g.channels] = Rg
-                g.residual = rn = problem.norm(Rg)
-                g.history.append(rn)
-                if (k + 1 >= max_atoms or (tol is not None and rn <= tol * g.norm_y)
-                        or rn <= ZERO_RTOL * g.norm_y):
-                    g.done = True
-                elif not tracker.due(g):
-                    # the residual lost its component along q = (a − P_S a) / ‖a − P_S a‖_w, the new orthonormal
-                    # direction: R ← R − q zᵀ, hence Aᵀ W R ← Aᵀ W R − (Aᵀ W q) zᵀ
-                    u = g.chol.back_solve_previous(v)
-                    q = (a - g.cols[:, :k] @ u) / pivot if k else a / pivot
-                    directions.append((g, q, z))
-        tracker.update(directions)
+
+    def choose(g, score):
+        score[g.selected] = -1.0
+        return int(np.argmax(score))
+
+    def advance(g, j, a, step):
+        wa = problem.weighted(a)
+        k = len(g.support)
+        v = g.chol.append(g.cols[:, :k].T @ wa, float(wa @ a))
+        if v is None:
+            g.done = True
+            dependent.append((j, k))
+            return None
+        pivot = g.chol.diagonal(k)
+        g.grow()
+        g.cols[:, k] = a
+        # forward substitution, one row: z_k = (a_kᵀ W Y − L[k, :k] Z[:k]) / L[k, k]
+        z = (wa @ g.Y - v @ g.Z[:k]) / pivot
+        g.Z[k] = z
+        g.support.append(j)
+        g.first_step.append(step)
+        g.selected = np.append(g.selected, j)
+        g.X = g.chol.back_solve(g.Z[: k + 1])
+        if not run.record(g, g.Y - g.cols[:, : k + 1] @ g.X, k + 1 >= max_atoms):
+            return None
+        # the residual lost its component along q = (a − P_S a) / ‖a − P_S a‖_w, the new orthonormal
+        # direction: R ← R − q zᵀ, hence Aᵀ W R ← Aᵀ W R − (Aᵀ W q) zᵀ
+        u = g.chol.back_solve_previous(v)
+        q = (a - g.cols[:, :k] @ u) / pivot if k else a / pivot
+        return q, z
+
+    run.run(choose, advance)
     if dependent:
         j, k = dependent[0]
         warnings.warn(
@@ -244,7 +268,7 @@ def orthogonal_pursuit(problem: Problem, groups: list[np.ndarray], max_atoms: in
             "atoms make it and a requested tol may not be met",
             PursuitWarning, stacklevel=3,
         )
-    return [g.result() for g in states]
+    return [g.result() for g in run.states]
 
 
 class _MPGroup:
@@ -271,61 +295,32 @@ def matching_pursuit(problem: Problem, groups: list[np.ndarray], max_atoms: int,
     residual; an atom may be selected again, its coefficients summed. ``max_iter`` bounds the
     iterations and ``max_atoms`` the distinct atoms (a new atom beyond it stops the group).
     """
-    Y = problem.Y
-    R = Y.copy()
-    inv = _inverse_norms(problem)
-    columns = _Columns(problem)
-    tracker = _Correlations(problem)
-    states = []
-    for ch in groups:
-        Yg = Y[:, ch]
-        g = _MPGroup(ch, Yg, problem.norm(Yg))
-        g.done = g.norm_y == 0.0 or (tol is not None and tol >= 1.0)
-        states.append(g)
-    step = 0
-    while True:
-        active = [g for g in states if not g.done]
-        if not active:
-            break
-        step += 1
-        tracker.refresh(active, R)
-        picks = []
-        for g in active:
-            score = np.abs(g.C).sum(axis=1) * inv
-            j = int(np.argmax(score))
-            if not score[j] > ZERO_RTOL * g.norm_y or (j not in g.coef and len(g.coef) >= max_atoms):
-                g.done = True
-                continue
-            picks.append((g, j, columns(j)))
-        directions = []
-        with small_ops():
-            for g, j, a in picks:
-                wa = problem.weighted(a)
-                Rg = R[:, g.channels]
-                coef = (wa @ Rg) / float(wa @ a)
-                if j in g.coef:
-                    g.coef[j] = g.coef[j] + coef
-                else:
-                    g.coef[j] = coef
-                    g.first[j] = step
-                Rg = Rg - np.outer(a, coef)
-                R[:, g.channels] = Rg
-                g.residual = rn = problem.norm(Rg)
-                g.history.append(rn)
-                g.iters += 1
-                if (g.iters >= max_iter or (tol is not None and rn <= tol * g.norm_y)
-                        or rn <= ZERO_RTOL * g.norm_y):
-                    g.done = True
-                elif not tracker.due(g):
-                    directions.append((g, a, coef))
-        tracker.update(directions)
+    run = _Run(problem, groups, tol, _MPGroup)
+
+    def choose(g, score):
+        j = int(np.argmax(score))
+        return None if j not in g.coef and len(g.coef) >= max_atoms else j
+
+    def advance(g, j, a, step):
+        wa = problem.weighted(a)
+        Rg = run.R[:, g.channels]
+        coef = (wa @ Rg) / float(wa @ a)
+        if j in g.coef:
+            g.coef[j] = g.coef[j] + coef
+        else:
+            g.coef[j] = coef
+            g.first[j] = step
+        g.iters += 1
+        return (a, coef) if run.record(g, Rg - np.outer(a, coef), g.iters >= max_iter) else None
+
+    run.run(choose, advance)
     results = []
-    for g in states:
+    for g in run.states:
         support = list(g.coef)
         X = np.array([g.coef[j] for j in support]).reshape(len(support), g.channels.size)
         history = list(g.history)
         if support:  # the exact final residual (the updates above accumulate round-off)
-            A_S = np.column_stack([columns(j) for j in support])
+            A_S = np.column_stack([run.columns(j) for j in support])
             history[-1] = problem.norm(g.Y - A_S @ X)
         results.append(GroupResult(g.channels, support, [g.first[j] for j in support], X, history))
     return results

@@ -28,34 +28,6 @@ def correlation_dtype(value, owner: str) -> np.dtype:
     return dtype
 
 
-def integer(value, name: str, owner: str, *, minimum: int = 1, allow_none: bool = False) -> int | None:
-    """An integer parameter ``>= minimum`` (``None`` when allowed)."""
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < minimum:
-        extra = " or None" if allow_none else ""
-        raise ParameterError(f"{owner}: {name} must be an integer >= {minimum}{extra}, got {value!r}")
-    return int(value)
-
-
-def real(value, name: str, owner: str, *, low: float = 0.0, low_open: bool = False,
-         high: float = math.inf, high_open: bool = True, allow_none: bool = False) -> float | None:
-    """A finite real parameter in the stated interval (``None`` when allowed)."""
-    if value is None and allow_none:
-        return None
-    ok = (not isinstance(value, bool) and isinstance(value, numbers.Real) and math.isfinite(float(value)))
-    if ok:
-        v = float(value)
-        ok = (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
-    if not ok:
-        lo = "(" if low_open else "["
-        hi = ")" if high_open or high == math.inf else "]"
-        extra = " or None" if allow_none else ""
-        raise ParameterError(f"{owner}: {name} must be a finite real number in {lo}{low:g}, {high:g}{hi}{extra}, "
-                             f"got {value!r}")
-    return float(value)
-
-
 def signal(Y, n: int, owner: str) -> tuple[np.ndarray, bool]:
     """``Y`` as a float64 ``(n, c)`` array (not copied when already so) and whether it was 1-D.
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from specframe.interfaces import Solver, SparseCode
+from specframe.params import check_int
 
 from . import _validation as check
 from ._code import assemble, channel_groups
@@ -101,7 +102,7 @@ class MP(_Greedy):
 
     def __init__(self, correlation_dtype="float64", max_iter=None):
         check.correlation_dtype(correlation_dtype, type(self).name)
-        check.integer(max_iter, "max_iter", type(self).name, minimum=1, allow_none=True)
+        check_int("max_iter", max_iter, low=1, allow_none=True, owner=type(self).name)
         self.correlation_dtype = correlation_dtype
         self.max_iter = max_iter
 

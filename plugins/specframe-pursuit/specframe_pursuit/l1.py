@@ -47,8 +47,8 @@ import numpy as np
 
 from specframe.errors import ParameterError
 from specframe.interfaces import Solver, SparseCode
+from specframe.params import check_bool, check_choice, check_float, check_int
 
-from . import _validation as check
 from ._code import GroupResult, assemble, channel_groups
 from ._fista import Fista, Solution, dual_norm, lipschitz
 from ._path import CONTINUE, DONE, VIOLATE, follow
@@ -94,22 +94,20 @@ class L1(Solver):
     def __init__(self, alpha=None, epsilon=None, mode="penalized", joint=False, path=20, max_iter=2000,
                  tol=1e-6, alpha_min_ratio=1e-4):
         owner = type(self).name
-        if mode not in MODES:
-            raise ParameterError(f"{owner}: mode must be 'penalized' or 'constrained', got {mode!r}")
-        check.real(alpha, "alpha", owner, low=0.0, low_open=True, allow_none=True)
-        check.real(epsilon, "epsilon", owner, low=0.0, allow_none=True)
+        check_choice("mode", mode, MODES, owner=owner)
+        check_float("alpha", alpha, low=0.0, low_open=True, allow_none=True, owner=owner)
+        check_float("epsilon", epsilon, low=0.0, allow_none=True, owner=owner)
         if mode == "penalized" and epsilon is not None:
             raise ParameterError(f"{owner}: epsilon is the bound of mode='constrained'; with mode='penalized' give "
                                  "alpha (or solve(tol=...) to stop the path at a residual)")
         if mode == "constrained" and alpha is not None:
             raise ParameterError(f"{owner}: alpha is chosen by mode='constrained' to meet epsilon; do not give both "
                                  "(use mode='penalized' for a fixed alpha)")
-        if not isinstance(joint, bool):
-            raise ParameterError(f"{owner}: joint must be True or False, got {joint!r}")
-        check.integer(path, "path", owner, minimum=1)
-        check.integer(max_iter, "max_iter", owner, minimum=1)
-        check.real(tol, "tol", owner, low=0.0, low_open=True)
-        check.real(alpha_min_ratio, "alpha_min_ratio", owner, low=0.0, low_open=True, high=1.0)
+        check_bool("joint", joint, owner=owner)
+        check_int("path", path, low=1, owner=owner)
+        check_int("max_iter", max_iter, low=1, owner=owner)
+        check_float("tol", tol, low=0.0, low_open=True, owner=owner)
+        check_float("alpha_min_ratio", alpha_min_ratio, low=0.0, low_open=True, high=1.0, high_open=True, owner=owner)
         self.alpha = alpha
         self.epsilon = epsilon
         self.mode = mode

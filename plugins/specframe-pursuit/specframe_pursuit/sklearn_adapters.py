@@ -35,8 +35,8 @@ import scipy.sparse.linalg as spla
 
 from specframe.errors import ParameterError, ResourceLimitError
 from specframe.interfaces import Atoms, Solver, SparseCode
+from specframe.params import check_float, check_int
 
-from . import _validation as check
 from ._code import GroupResult, assemble
 from ._greedy import resolve_budget
 from ._problem import prepare
@@ -91,7 +91,29 @@ def _group(channel: int, path_coefs: list[np.ndarray], history: list[float]) -> 
     return GroupResult(np.array([channel]), support, [first[j] for j in support], coef, history)
 
 
-class SklearnOMP(Solver):
+class _SklearnSolver(Solver):
+    """What both adapters share: the dense problem, scaled by ``√w``, solved channel by channel."""
+
+    def solve(self, atoms, Y, *, rows=None, n_atoms=None, tol=None) -> SparseCode:
+        owner = self.name
+        problem, k, t = prepare(atoms, Y, rows, n_atoms, tol, owner=owner)
+        A, Ys = _dense(problem, self.max_dense_mib, owner)
+        solve_channel = self._channel_solver(A, problem, k, t)
+        results = []
+        for c in range(Ys.shape[1]):
+            y = np.ascontiguousarray(Ys[:, c])
+            norm_y = float(np.linalg.norm(y))
+            path = None if t is not None and t >= 1.0 else solve_channel(y, norm_y)
+            results.append(_group(c, [], [norm_y]) if path is None else _group(c, *path))
+        return assemble(results, Ys.shape[1])
+
+    def _channel_solver(self, A: np.ndarray, problem, k: int | None, t: float | None):
+        """``solve(y, norm_y) -> (coefficient vectors along the path, residual history)`` for one channel
+        of the problem (``None`` for the empty code)."""
+        raise NotImplementedError
+
+
+class SklearnOMP(_SklearnSolver):
     """scikit-learn's ``orthogonal_mp`` (each channel separately) behind specframe's interface.
 
     Parameters
@@ -113,25 +135,18 @@ class SklearnOMP(Solver):
     def __init__(self, precompute=False, max_dense_mib=1024.0):
         if precompute not in (True, False, "auto"):
             raise ParameterError(f"sklearn_omp: precompute must be True, False or 'auto', got {precompute!r}")
-        check.real(max_dense_mib, "max_dense_mib", "sklearn_omp", low=0.0, low_open=True)
+        check_float("max_dense_mib", max_dense_mib, low=0.0, low_open=True, owner="sklearn_omp")
         self.precompute = precompute
         self.max_dense_mib = max_dense_mib
 
-    def solve(self, atoms, Y, *, rows=None, n_atoms=None, tol=None) -> SparseCode:
+    def _channel_solver(self, A, problem, k, t):
         import warnings
 
         from sklearn.linear_model import orthogonal_mp
 
-        owner = self.name
-        problem, k, t = prepare(atoms, Y, rows, n_atoms, tol, owner=owner)
-        A, Ys = _dense(problem, self.max_dense_mib, owner)
-        results = []
-        for c in range(Ys.shape[1]):
-            y = np.ascontiguousarray(Ys[:, c])
-            norm_y = float(np.linalg.norm(y))
-            if norm_y == 0.0 or (t is not None and t >= 1.0):
-                results.append(_group(c, [], [norm_y]))
-                continue
+        def solve(y, norm_y):
+            if norm_y == 0.0:
+                return None
             kwargs = {"precompute": self.precompute, "return_path": True}
             if k is None and t is not None:
                 kwargs["tol"] = (t * norm_y) ** 2
@@ -147,11 +162,12 @@ class SklearnOMP(Solver):
                 meets = [s for s in range(1, len(history)) if history[s] <= t * norm_y]
                 if meets:
                     coefs, history = coefs[: meets[0]], history[: meets[0] + 1]
-            results.append(_group(c, coefs, history))
-        return assemble(results, Ys.shape[1])
+            return coefs, history
+
+        return solve
 
 
-class SklearnLassoLars(Solver):
+class SklearnLassoLars(_SklearnSolver):
     """scikit-learn's LARS lasso (``lars_path(method="lasso")``), each channel separately.
 
     Parameters
@@ -173,34 +189,28 @@ class SklearnLassoLars(Solver):
 
     def __init__(self, alpha=None, max_iter=500, alpha_min_ratio=1e-4, max_dense_mib=1024.0):
         owner = type(self).name
-        check.real(alpha, "alpha", owner, low=0.0, low_open=True, allow_none=True)
-        check.integer(max_iter, "max_iter", owner, minimum=1)
-        check.real(alpha_min_ratio, "alpha_min_ratio", owner, low=0.0, low_open=True, high=1.0)
-        check.real(max_dense_mib, "max_dense_mib", owner, low=0.0, low_open=True)
+        check_float("alpha", alpha, low=0.0, low_open=True, allow_none=True, owner=owner)
+        check_int("max_iter", max_iter, low=1, owner=owner)
+        check_float("alpha_min_ratio", alpha_min_ratio, low=0.0, low_open=True, high=1.0, high_open=True, owner=owner)
+        check_float("max_dense_mib", max_dense_mib, low=0.0, low_open=True, owner=owner)
         self.alpha = alpha
         self.max_iter = max_iter
         self.alpha_min_ratio = alpha_min_ratio
         self.max_dense_mib = max_dense_mib
 
-    def solve(self, atoms, Y, *, rows=None, n_atoms=None, tol=None) -> SparseCode:
+    def _channel_solver(self, A, problem, k, t):
         import warnings
 
         from sklearn.linear_model import lars_path
 
-        owner = self.name
-        problem, k, t = prepare(atoms, Y, rows, n_atoms, tol, owner=owner)
-        A, Ys = _dense(problem, self.max_dense_mib, owner)
         n_rows, m = A.shape
         nu_max = float(np.sqrt(np.einsum("ij,ij->j", A, A).max()))
         scale = math.sqrt(2.0 * math.log(max(m, 2))) * nu_max
-        results = []
-        for c in range(Ys.shape[1]):
-            y = np.ascontiguousarray(Ys[:, c])
-            norm_y = float(np.linalg.norm(y))
+
+        def solve(y, norm_y):
             alpha_max = float(np.abs(A.T @ y).max()) if norm_y > 0 else 0.0
-            if alpha_max == 0.0 or (t is not None and t >= 1.0):
-                results.append(_group(c, [], [norm_y]))
-                continue
+            if alpha_max == 0.0:
+                return None
             end = self.alpha if self.alpha is not None else self.alpha_min_ratio * alpha_max
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # lars_path's "early stopping"/"regressors" notices
@@ -218,10 +228,10 @@ class SklearnLassoLars(Solver):
                         used.append(x)
                     break
                 used.append(coefs[s])
-            coefs_used = used
-            history = [norm_y] + [float(np.linalg.norm(y - A @ x)) for x in coefs_used]
-            results.append(_group(c, coefs_used, history))
-        return assemble(results, Ys.shape[1])
+            history = [norm_y] + [float(np.linalg.norm(y - A @ x)) for x in used]
+            return used, history
+
+        return solve
 
 
 def _segment_root(A, y, alphas, coefs, s, t, norm_y, default_alpha, scale) -> np.ndarray:

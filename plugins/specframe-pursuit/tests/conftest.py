@@ -17,16 +17,8 @@ from specframe.interfaces import Atoms
 def one_blas_thread(request):
     """Single-threaded BLAS (the test machines have two shared cores; OpenBLAS's spinning threads are
     much slower there when other work runs). Tests marked ``default_threads`` keep the default."""
-    if request.node.get_closest_marker("default_threads"):
-        yield
-        return
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        yield
-        return
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
+    if not request.node.get_closest_marker("default_threads"):
+        request.getfixturevalue("single_thread_blas")  # from specframe's pytest plugin
 
 
 def pytest_configure(config):

@@ -21,16 +21,15 @@ raises :class:`specframe.errors.PluginLoadError` saying ``pip install robust-lap
 
 from __future__ import annotations
 
-import math
-import numbers
 from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
 
-from specframe.errors import ComputationError, ParameterError, PluginLoadError
+from specframe.errors import ComputationError, PluginLoadError
 from specframe.interfaces import Laplacian, LaplacianMatrices
 from specframe.laplacian import floor_mass
+from specframe.params import check_float
 
 if TYPE_CHECKING:  # pragma: no cover
     from specframe.mesh import Mesh
@@ -68,12 +67,7 @@ class RobustLaplacian(Laplacian):
     tags = {"uses_geometry": True, "handles_nonmanifold": True}
 
     def __init__(self, mollify_factor: float = 1e-5):
-        if (isinstance(mollify_factor, bool) or not isinstance(mollify_factor, numbers.Real)
-                or not math.isfinite(float(mollify_factor)) or float(mollify_factor) < 0):
-            raise ParameterError(
-                f"mollify_factor must be a finite real number >= 0 (e.g. 1e-5, or 0 to disable "
-                f"mollification), got {mollify_factor!r}"
-            )
+        check_float("mollify_factor", mollify_factor, low=0.0, hint="e.g. 1e-5, or 0 to disable mollification")
         self.mollify_factor = mollify_factor
 
     def build(self, mesh: "Mesh") -> LaplacianMatrices:

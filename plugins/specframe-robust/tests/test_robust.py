@@ -3,10 +3,8 @@
 
 from __future__ import annotations
 
-import contextlib
 import sys
 import tomllib
-import types
 from pathlib import Path
 
 import numpy as np
@@ -16,31 +14,15 @@ import scipy.sparse as sp
 
 from specframe.errors import ParameterError, PluginLoadError
 from specframe.interfaces import Laplacian
+from specframe.kernels import single_thread_blas
 from specframe.laplacian import MASS_FLOOR_RATIO, cotangent_laplacian
+from specframe.testing.meshes import stand_in_mesh
 
 import specframe_robust
 from specframe_robust import RobustLaplacian
 
 trimesh = pytest.importorskip("trimesh")
 pytest.importorskip("robust_laplacian")
-
-
-def one_blas_thread():
-    """Dense LAPACK calls single-threaded: OpenBLAS's spinning threads are ~100x slower when the
-    machine's cores are busy with other work (seen here: 0.02 s -> 3.7 s for a 642² eigvalsh)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
-def stand_in_mesh(V, F):
-    V = np.array(V, dtype=np.float64)
-    F = np.array(F, dtype=np.int64)
-    V.flags.writeable = False
-    F.flags.writeable = False
-    return types.SimpleNamespace(vertices=V, faces=F, n_vertices=int(V.shape[0]))
 
 
 def icosphere(sub=3):
@@ -51,7 +33,7 @@ def icosphere(sub=3):
 def low_spectrum(L, k=36):
     s = 1.0 / np.sqrt(L.mass)
     A = L.stiffness.multiply(s[:, None]).multiply(s[None, :]).toarray()
-    with one_blas_thread():
+    with single_thread_blas():
         return la.eigh(A, subset_by_index=[0, k - 1], eigvals_only=True)
 
 
@@ -66,7 +48,7 @@ def check_convention(L, n):
     assert np.abs(W @ np.ones(n)).max() <= 1e-12 * scale
     assert np.all(W.diagonal() >= 0)
     assert np.all(m > 0)
-    with one_blas_thread():
+    with single_thread_blas():
         assert la.eigvalsh(W.toarray())[0] >= -1e-10 * scale
 
 
@@ -144,7 +126,7 @@ def test_non_manifold_fan():
     F = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])
     L = RobustLaplacian().build(stand_in_mesh(V, F))
     check_convention(L, len(V))
-    with one_blas_thread():
+    with single_thread_blas():
         lam = la.eigh(L.stiffness.toarray(), np.diag(L.mass), eigvals_only=True)
     assert abs(lam[0]) < 1e-10 and lam[1] > 1e-6  # one component: a single zero eigenvalue
 

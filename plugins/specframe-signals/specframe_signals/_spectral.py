@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from specframe.errors import ParameterError
+from specframe.interfaces import Signal
+from specframe.params import check_bool, check_int, check_laplacian
 
 #: Eigenvalues tied with the last one to this relative tolerance are dropped (complete eigenspaces).
 TIE_RTOL = 1e-6
@@ -111,6 +113,24 @@ def spectral_data(shape, n_eigenvectors: int, laplacian, complete_eigenspaces: b
             "non-zero eigenvalue; raise n_eigenvectors"
         )
     return SpectralData(values=values, vectors=vectors, mass=np.asarray(basis.mass), n_zero=n_zero)
+
+
+class SpectralSignal(Signal):
+    """Base of the spectral signals, which all take ``n_eigenvectors``, ``laplacian`` and
+    ``complete_eigenspaces`` (their ``__init__`` sets them with :meth:`_set_spectral`)."""
+
+    def _set_spectral(self, n_eigenvectors, laplacian, complete_eigenspaces) -> None:
+        """Validate the three spectral parameters and store them unchanged."""
+        check_int("n_eigenvectors", n_eigenvectors, low=2)
+        check_laplacian("laplacian", laplacian)
+        check_bool("complete_eigenspaces", complete_eigenspaces)
+        self.n_eigenvectors = n_eigenvectors
+        self.laplacian = laplacian
+        self.complete_eigenspaces = complete_eigenspaces
+
+    def _data(self, shape) -> SpectralData:
+        """The eigenpairs this signal uses on ``shape``."""
+        return spectral_data(shape, self.n_eigenvectors, self.laplacian, self.complete_eigenspaces, who=self.name)
 
 
 def flushed(weights: np.ndarray) -> np.ndarray:

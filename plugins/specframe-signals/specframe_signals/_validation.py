@@ -1,57 +1,18 @@
-"""Parameter checks shared by the signals: each raises ParameterError naming the parameter and the allowed range.
+"""Parameter checks of the signals' own kinds (times, a source vertex): each raises ParameterError naming
+the parameter and the allowed range. The generic ones (integers, numbers, choices, booleans, Laplacians) are
+:mod:`specframe.params`'.
 
 They validate without converting: the caller stores the original argument unchanged (scikit-learn style).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from specframe.errors import ParameterError
-from specframe.interfaces import NAME_PATTERN, Laplacian
-
-
-def check_bool(value: Any, name: str) -> None:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ParameterError(f"{name} must be True or False, got {value!r}")
-
-
-def check_int(value: Any, name: str, minimum: int, maximum: int | None = None) -> None:
-    """An integer (not a bool) in ``[minimum, maximum]``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ParameterError(f"{name} must be an integer, got {value!r} of type {type(value).__name__}")
-    if value < minimum or (maximum is not None and value > maximum):
-        upper = "" if maximum is None else f" and at most {maximum}"
-        raise ParameterError(f"{name} must be at least {minimum}{upper}, got {value!r}")
-
-
-def check_positive(value: Any, name: str) -> None:
-    """A finite real number > 0."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"{name} must be a positive number, got {value!r} of type {type(value).__name__}")
-    if not (math.isfinite(float(value)) and float(value) > 0):
-        raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
-
-
-def check_choice(value: Any, name: str, choices: Sequence[Any]) -> None:
-    if not any(value is c or (isinstance(value, str) and value == c) for c in choices):
-        shown = ", ".join(repr(c) for c in choices)
-        raise ParameterError(f"{name} must be one of {shown}, got {value!r}")
-
-
-def check_laplacian(value: Any, name: str = "laplacian") -> None:
-    """A Laplacian registry name (``[a-z][a-z0-9_]*``) or a :class:`~specframe.interfaces.Laplacian` instance."""
-    if isinstance(value, Laplacian):
-        return
-    if not isinstance(value, str) or not NAME_PATTERN.match(value):
-        raise ParameterError(
-            f"{name} must be a Laplacian registry name such as 'cotangent' or 'robust' (pattern "
-            f"{NAME_PATTERN.pattern}), or a specframe.interfaces.Laplacian instance; got {value!r}"
-        )
+from specframe.params import check_float
 
 
 def as_times(value: Any, name: str) -> np.ndarray:
@@ -74,7 +35,7 @@ def check_time_or_times(value: Any, name: str) -> None:
     if value is None:
         return
     if np.ndim(value) == 0 and not isinstance(value, (str, bytes)):
-        check_positive(value, name)
+        check_float(name, value, low=0.0, low_open=True)
         return
     as_times(value, name)
 

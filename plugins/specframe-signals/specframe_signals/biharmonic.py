@@ -30,32 +30,19 @@ Between different components both methods give ``√(G_ss + G_jj)`` (finite; the
 
 from __future__ import annotations
 
-import contextlib
-
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from specframe.errors import ComputationError
-from specframe.interfaces import Signal
+from specframe.params import check_choice, check_int
 
 from . import _validation as v
-from ._spectral import spectral_data
+from ._spectral import SpectralSignal
 
 METHODS = ("spectral", "exact")
 #: Bytes of dense right-hand sides per block in the exact diagonal.
 BLOCK_BYTES = 32 * 2**20
-
-
-def _one_blas_thread():
-    """SuperLU's multi-right-hand-side solve makes many tiny BLAS calls; multi-threaded OpenBLAS makes them
-    ~3-10x slower (measured: 642 vertices 0.95 s → 0.085 s, 2,562 vertices 3.4 s → 1.3 s). Uses threadpoolctl
-    when it is installed; otherwise does nothing."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 class GaugedLaplacianSolver:
@@ -95,7 +82,11 @@ class GaugedLaplacianSolver:
         rhs = np.asarray(rhs, dtype=np.float64)
         out = np.zeros_like(rhs)
         if self._lu is not None:
-            with _one_blas_thread():
+            # SuperLU's multi-right-hand-side solve makes many tiny BLAS calls; multi-threaded OpenBLAS makes
+            # them ~3-10x slower (measured: 642 vertices 0.95 s → 0.085 s, 2,562 vertices 3.4 s → 1.3 s).
+            from specframe.kernels import single_thread_blas
+
+            with single_thread_blas():
                 out[self.keep] = self._lu.solve(np.ascontiguousarray(rhs[self.keep]))
         return self.project(out)
 
@@ -146,7 +137,7 @@ def spectral_biharmonic_distance(values: np.ndarray, vectors: np.ndarray, source
     return np.sqrt(np.maximum(d2, 0.0))
 
 
-class BiharmonicDistance(Signal):
+class BiharmonicDistance(SpectralSignal):
     """Biharmonic distance from a source vertex: ``(n,)`` float64, 0 at the source.
 
     Parameters
@@ -173,22 +164,16 @@ class BiharmonicDistance(Signal):
 
     def __init__(self, source: int = 0, method: str = "spectral", n_eigenvectors: int = 300,
                  laplacian="cotangent", complete_eigenspaces: bool = True):
-        v.check_int(source, "source", 0)
-        v.check_choice(method, "method", METHODS)
-        v.check_int(n_eigenvectors, "n_eigenvectors", 2)
-        v.check_laplacian(laplacian)
-        v.check_bool(complete_eigenspaces, "complete_eigenspaces")
+        check_int("source", source, low=0)
+        check_choice("method", method, METHODS)
+        self._set_spectral(n_eigenvectors, laplacian, complete_eigenspaces)
         self.source = source
         self.method = method
-        self.n_eigenvectors = n_eigenvectors
-        self.laplacian = laplacian
-        self.complete_eigenspaces = complete_eigenspaces
 
     def compute(self, shape) -> np.ndarray:
         s = v.check_source(self.source, shape.n_vertices)
         if self.method == "exact":
             mats = shape.laplacian(self.laplacian)
             return exact_biharmonic_distance(mats.stiffness, mats.mass, shape.mesh.component_labels, s)
-        data = spectral_data(shape, self.n_eigenvectors, self.laplacian, self.complete_eigenspaces,
-                             who=self.name)
+        data = self._data(shape)
         return spectral_biharmonic_distance(data.nonzero_values, data.nonzero_vectors, s)

@@ -16,8 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from specframe.interfaces import Signal
-
-from . import _validation as v
+from specframe.params import check_bool, check_choice, check_laplacian
 
 MEAN_BOUNDARY = ("keep", "zero")
 GAUSS_BOUNDARY = ("pi", "two_pi")
@@ -55,7 +54,7 @@ def angle_defect(mesh, boundary: str = "pi") -> np.ndarray:
     ``2π − Σ angles`` (``boundary="two_pi"``, as libigl's ``gaussian_curvature``). Vertices in no face
     get 0.
     """
-    v.check_choice(boundary, "boundary", GAUSS_BOUNDARY)
+    check_choice("boundary", boundary, GAUSS_BOUNDARY)
     n = mesh.n_vertices
     F = mesh.faces
     sums = np.bincount(F.ravel(), weights=corner_angles(mesh.vertices, F).ravel(), minlength=n)
@@ -95,9 +94,9 @@ class GaussianCurvature(Signal):
     tags = {"isometry_invariant": True}
 
     def __init__(self, per_area: bool = True, boundary: str = "pi", area: str = "voronoi"):
-        v.check_bool(per_area, "per_area")
-        v.check_choice(boundary, "boundary", GAUSS_BOUNDARY)
-        v.check_choice(area, "area", AREAS)
+        check_bool("per_area", per_area)
+        check_choice("boundary", boundary, GAUSS_BOUNDARY)
+        check_choice("area", area, AREAS)
         self.per_area = per_area
         self.boundary = boundary
         self.area = area
@@ -137,9 +136,9 @@ class MeanCurvature(Signal):
     tags = {"isometry_invariant": True}
 
     def __init__(self, signed: bool = True, boundary: str = "keep", laplacian="cotangent"):
-        v.check_bool(signed, "signed")
-        v.check_choice(boundary, "boundary", MEAN_BOUNDARY)
-        v.check_laplacian(laplacian)
+        check_bool("signed", signed)
+        check_choice("boundary", boundary, MEAN_BOUNDARY)
+        check_laplacian("laplacian", laplacian)
         self.signed = signed
         self.boundary = boundary
         self.laplacian = laplacian

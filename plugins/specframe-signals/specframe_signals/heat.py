@@ -10,34 +10,28 @@ from __future__ import annotations
 
 import numpy as np
 
-from specframe.interfaces import Signal
+from specframe.params import check_int
 
 from . import _validation as v
-from ._spectral import heat_weights, spectral_data
+from ._spectral import SpectralSignal, heat_weights
 
 
-class _FromSource(Signal):
+class _FromSource(SpectralSignal):
     """Shared parameters and helpers of the source-vertex heat signals."""
 
     tags = {"isometry_invariant": False}
 
     def __init__(self, source: int = 0, time=None, n_eigenvectors: int = 300, laplacian="cotangent",
                  complete_eigenspaces: bool = True):
-        v.check_int(source, "source", 0)
+        check_int("source", source, low=0)
         v.check_time_or_times(time, "time")
-        v.check_int(n_eigenvectors, "n_eigenvectors", 2)
-        v.check_laplacian(laplacian)
-        v.check_bool(complete_eigenspaces, "complete_eigenspaces")
+        self._set_spectral(n_eigenvectors, laplacian, complete_eigenspaces)
         self.source = source
         self.time = time
-        self.n_eigenvectors = n_eigenvectors
-        self.laplacian = laplacian
-        self.complete_eigenspaces = complete_eigenspaces
 
     def _prepare(self, shape):
         s = v.check_source(self.source, shape.n_vertices)
-        data = spectral_data(shape, self.n_eigenvectors, self.laplacian, self.complete_eigenspaces,
-                             who=self.name)
+        data = self._data(shape)
         if self.time is None:
             t_min, t_max = data.hks_time_range()
             t = np.array([np.sqrt(t_min * t_max)])

@@ -10,17 +10,17 @@ from __future__ import annotations
 import numpy as np
 
 from specframe.errors import ParameterError
-from specframe.interfaces import Signal
+from specframe.params import check_choice, check_int
 
 from . import _validation as v
-from ._spectral import heat_weights, spectral_data
+from ._spectral import SpectralSignal, heat_weights
 
 NORMALIZATIONS = (None, "heat_trace", "scale_invariant")
 #: Relative tolerance on the ratio of consecutive times for ``normalize="scale_invariant"``.
 GEOMETRIC_RTOL = 1e-6
 
 
-class HeatKernelSignature(Signal):
+class HeatKernelSignature(SpectralSignal):
     """Heat kernel signature at ``T`` times: ``(n, T)`` float64 (``(n, n_frequencies)`` for SI-HKS).
 
     Parameters
@@ -66,13 +66,11 @@ class HeatKernelSignature(Signal):
 
     def __init__(self, n_times: int = 100, n_eigenvectors: int = 300, times=None, normalize=None,
                  n_frequencies: int = 6, laplacian="cotangent", complete_eigenspaces: bool = True):
-        v.check_int(n_times, "n_times", 1)
-        v.check_int(n_eigenvectors, "n_eigenvectors", 2)
+        check_int("n_times", n_times, low=1)
+        self._set_spectral(n_eigenvectors, laplacian, complete_eigenspaces)
         explicit = None if times is None else v.as_times(times, "times")
-        v.check_choice(normalize, "normalize", NORMALIZATIONS)
-        v.check_int(n_frequencies, "n_frequencies", 1)
-        v.check_laplacian(laplacian)
-        v.check_bool(complete_eigenspaces, "complete_eigenspaces")
+        check_choice("normalize", normalize, NORMALIZATIONS)
+        check_int("n_frequencies", n_frequencies, low=1)
         if normalize == "scale_invariant":
             count = n_times if explicit is None else explicit.size
             if count < 3:
@@ -91,16 +89,9 @@ class HeatKernelSignature(Signal):
                     f"log-differences has {top} distinct magnitudes), got {n_frequencies}"
                 )
         self.n_times = n_times
-        self.n_eigenvectors = n_eigenvectors
         self.times = times
         self.normalize = normalize
         self.n_frequencies = n_frequencies
-        self.laplacian = laplacian
-        self.complete_eigenspaces = complete_eigenspaces
-
-    def _data(self, shape):
-        return spectral_data(shape, self.n_eigenvectors, self.laplacian, self.complete_eigenspaces,
-                             who=self.name)
 
     def times_for(self, shape) -> np.ndarray:
         """The times ``(T,)`` used on ``shape`` (the explicit ``times``, or the automatic log-spaced range)."""

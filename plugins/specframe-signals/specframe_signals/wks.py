@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from specframe.interfaces import Signal
+from specframe.params import check_float, check_int
 
-from . import _validation as v
-from ._spectral import flushed, spectral_data
+from ._spectral import SpectralSignal, flushed
 
 
 def wks_energies(nonzero_values: np.ndarray, n_energies: int, wks_variance: float) -> tuple[np.ndarray, float]:
@@ -31,7 +30,7 @@ def wks_energies(nonzero_values: np.ndarray, n_energies: int, wks_variance: floa
     return logs[0] + 2.0 * sigma + delta * np.arange(n_energies), sigma
 
 
-class WaveKernelSignature(Signal):
+class WaveKernelSignature(SpectralSignal):
     """Wave kernel signature at ``n_energies`` log-energies: ``(n, n_energies)`` float64.
 
     Parameters
@@ -56,20 +55,11 @@ class WaveKernelSignature(Signal):
 
     def __init__(self, n_energies: int = 100, n_eigenvectors: int = 300, wks_variance: float = 7.0,
                  laplacian="cotangent", complete_eigenspaces: bool = True):
-        v.check_int(n_energies, "n_energies", 1)
-        v.check_int(n_eigenvectors, "n_eigenvectors", 2)
-        v.check_positive(wks_variance, "wks_variance")
-        v.check_laplacian(laplacian)
-        v.check_bool(complete_eigenspaces, "complete_eigenspaces")
+        check_int("n_energies", n_energies, low=1)
+        self._set_spectral(n_eigenvectors, laplacian, complete_eigenspaces)
+        check_float("wks_variance", wks_variance, low=0.0, low_open=True)
         self.n_energies = n_energies
-        self.n_eigenvectors = n_eigenvectors
         self.wks_variance = wks_variance
-        self.laplacian = laplacian
-        self.complete_eigenspaces = complete_eigenspaces
-
-    def _data(self, shape):
-        return spectral_data(shape, self.n_eigenvectors, self.laplacian, self.complete_eigenspaces,
-                             who=self.name)
 
     def energies_for(self, shape) -> tuple[np.ndarray, float]:
         """``(log-energies (E,), σ)`` used on ``shape``."""

@@ -7,7 +7,6 @@ metadata, connectivity tag); :mod:`specframe_spectral.atoms` for the operators.
 from __future__ import annotations
 
 import functools
-import math
 import warnings
 from typing import Any
 
@@ -15,6 +14,7 @@ import numpy as np
 
 from specframe.errors import ParameterError, SpecframeWarning
 from specframe.interfaces import Component, Dictionary, Laplacian
+from specframe.params import check_bool, check_choice, check_float, check_int, check_laplacian
 
 from .atoms import (
     ChebyshevFilterAtoms,
@@ -49,38 +49,6 @@ DTYPES = ("float64", "float32")
 # --- validation -----------------------------------------------------------------------------------
 
 
-def _is_int(x: Any) -> bool:
-    return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
-
-
-def _is_real(x: Any) -> bool:
-    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_)) \
-        and math.isfinite(float(x))
-
-
-def _check_laplacian(cls_name: str, laplacian: Any) -> None:
-    if isinstance(laplacian, Laplacian):
-        return
-    if not isinstance(laplacian, str):
-        raise ParameterError(f"{cls_name}: laplacian must be a Laplacian name (e.g. 'graph', 'cotangent') or a "
-                             f"specframe.interfaces.Laplacian instance, got {type(laplacian).__name__}")
-    from specframe import registry
-
-    available = registry.names("laplacian")
-    if laplacian not in available:
-        import difflib
-
-        close = difflib.get_close_matches(laplacian, available, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ParameterError(f"{cls_name}: unknown laplacian {laplacian!r}{hint}; available: "
-                             f"{', '.join(available) or '(none installed)'}")
-
-
-def _check_optional_count(cls_name: str, name: str, value: Any) -> None:
-    if value is not None and not (_is_int(value) and value >= 1):
-        raise ParameterError(f"{cls_name}: {name} must be None or a positive integer, got {value!r}")
-
-
 def _check_dtype(cls_name: str, dtype: Any) -> None:
     if dtype not in DTYPES:
         raise ParameterError(f"{cls_name}: dtype must be one of {', '.join(map(repr, DTYPES))} (the precision of "
@@ -88,32 +56,25 @@ def _check_dtype(cls_name: str, dtype: Any) -> None:
 
 
 def _check_mhb(cls_name: str, n_eigenvectors: Any, fraction: Any) -> None:
-    _check_optional_count(cls_name, "n_eigenvectors", n_eigenvectors)
-    if fraction is not None and not (_is_real(fraction) and 0.0 < float(fraction) <= 1.0):
-        raise ParameterError(f"{cls_name}: fraction must be None or a number in (0, 1], got {fraction!r}")
+    check_int("n_eigenvectors", n_eigenvectors, low=1, allow_none=True, owner=cls_name)
+    check_float("fraction", fraction, low=0.0, low_open=True, high=1.0, allow_none=True, owner=cls_name)
     if fraction is not None and n_eigenvectors is not None:
         raise ParameterError(f"{cls_name}: give n_eigenvectors or fraction, not both "
                              f"(got n_eigenvectors={n_eigenvectors!r}, fraction={fraction!r})")
 
 
 def _check_sgw(cls_name: str, n_scales, lower, upper, method, order, tol, scaling) -> None:
-    if not (_is_int(n_scales) and n_scales >= 1):
-        raise ParameterError(f"{cls_name}: n_scales must be a positive integer, got {n_scales!r}")
+    check_int("n_scales", n_scales, low=1, owner=cls_name)
     for name, v in (("lower", lower), ("upper", upper)):
-        if not (_is_real(v) and float(v) > 0):
-            raise ParameterError(f"{cls_name}: {name} must be a positive number (scales are {name}/λmax), got {v!r}")
+        check_float(name, v, low=0.0, low_open=True, owner=cls_name, hint=f"the scales are {name}/λmax")
     if not float(lower) < float(upper):
         raise ParameterError(f"{cls_name}: lower must be smaller than upper (the scales run from upper/λmax "
                              f"down to lower/λmax), got lower={lower!r}, upper={upper!r}")
-    if method not in METHODS:
-        raise ParameterError(f"{cls_name}: method must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
-    if order is not None and not (_is_int(order) and 1 <= order <= 8 * MAX_ORDER):
-        raise ParameterError(f"{cls_name}: order must be None (chosen from tol) or an integer in "
-                             f"1..{8 * MAX_ORDER}, got {order!r}")
-    if not (_is_real(tol) and 0.0 < float(tol) < 1.0):
-        raise ParameterError(f"{cls_name}: tol must be a number in (0, 1), got {tol!r}")
-    if not isinstance(scaling, (bool, np.bool_)):
-        raise ParameterError(f"{cls_name}: scaling must be True or False, got {scaling!r}")
+    check_choice("method", method, METHODS, owner=cls_name)
+    check_int("order", order, low=1, high=8 * MAX_ORDER, allow_none=True, owner=cls_name,
+              hint="None chooses it from tol")
+    check_float("tol", tol, low=0.0, high=1.0, low_open=True, high_open=True, owner=cls_name)
+    check_bool("scaling", scaling, owner=cls_name)
 
 
 # --- tags -----------------------------------------------------------------------------------------
@@ -166,7 +127,7 @@ class _SGWParameters(_SpectralDictionary):
 
     def _set_sgw(self, cls_name: str, n_scales, lower, upper, laplacian, method, order, tol, scaling, dtype) -> None:
         _check_sgw(cls_name, n_scales, lower, upper, method, order, tol, scaling)
-        _check_laplacian(cls_name, laplacian)
+        check_laplacian("laplacian", laplacian, registered=True, owner=cls_name)
         _check_dtype(cls_name, dtype)
         self.n_scales, self.lower, self.upper, self.laplacian = n_scales, lower, upper, laplacian
         self.method, self.order, self.tol, self.scaling, self.dtype = method, order, tol, scaling, dtype
@@ -298,7 +259,7 @@ class MHB(_SpectralDictionary):
     def __init__(self, n_eigenvectors: int | None = None, fraction: float | None = None,
                  laplacian: "str | Laplacian" = "graph", dtype: str = "float64"):
         _check_mhb("MHB", n_eigenvectors, fraction)
-        _check_laplacian("MHB", laplacian)
+        check_laplacian("laplacian", laplacian, registered=True, owner="MHB")
         _check_dtype("MHB", dtype)
         self.n_eigenvectors = n_eigenvectors
         self.fraction = fraction
@@ -360,7 +321,7 @@ class SGW(_SGWParameters):
                  laplacian: "str | Laplacian" = "graph", n_eigenvectors: int | None = None,
                  method: str = "auto", order: int | None = None, tol: float = 1e-6, scaling: bool = True,
                  dtype: str = "float64"):
-        _check_optional_count("SGW", "n_eigenvectors", n_eigenvectors)
+        check_int("n_eigenvectors", n_eigenvectors, low=1, allow_none=True, owner="SGW")
         self._set_sgw("SGW", n_scales, lower, upper, laplacian, method, order, tol, scaling, dtype)
         self.n_eigenvectors = n_eigenvectors
 
@@ -397,7 +358,7 @@ class SGWMHB(_SGWParameters):
                  fraction: float | None = None, sgw_eigenvectors: int | None = None, method: str = "auto",
                  order: int | None = None, tol: float = 1e-6, scaling: bool = True, dtype: str = "float64"):
         _check_mhb("SGWMHB", n_eigenvectors, fraction)
-        _check_optional_count("SGWMHB", "sgw_eigenvectors", sgw_eigenvectors)
+        check_int("sgw_eigenvectors", sgw_eigenvectors, low=1, allow_none=True, owner="SGWMHB")
         self._set_sgw("SGWMHB", n_scales, lower, upper, laplacian, method, order, tol, scaling, dtype)
         self.n_eigenvectors = n_eigenvectors
         self.fraction = fraction

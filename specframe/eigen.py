@@ -11,8 +11,12 @@ Conventions (see also ``docs/conventions.md``)
   given input; within a repeated eigenvalue the basis is arbitrary (but M-orthonormal), so compare
   eigenspaces (projectors), not vectors, there.
 * **Null space.** ``W`` has one zero eigenvalue per connected component (an isolated vertex, i.e. a
-  zero row of ``W`` with positive mass, is a component of its own). All of them are returned; the
-  basis of the null space is arbitrary but M-orthonormal.
+  zero row of ``W`` with positive mass, is a component of its own): the null space has dimension
+  equal to the number of components. All of them are returned. For every component on which
+  ``W·1 = 0`` (any Laplacian) the basis vector is its normalized indicator function
+  ``1_c / sqrt(1_cᵀ M 1_c)``, components ordered by their smallest vertex index; they are known
+  exactly and deflated, so thousands of isolated vertices cost nothing. (Should ``W`` have further
+  null vectors, their basis is arbitrary but M-orthonormal.)
 * **Residual normalization.** :meth:`Eigenbasis.residuals` reports, for each pair,
   ``‖W φ − λ M φ‖_{M⁻¹} / (‖C‖_∞ ‖φ‖_M)`` where ``C = M^{-1/2} W M^{-1/2}`` is the equivalent
   standard symmetric operator and ``‖C‖_∞`` its largest absolute row sum (a cheap, exact upper bound
@@ -493,7 +497,7 @@ def _factor(C: sp.csr_matrix, sigma: float, *, need_count: bool, rng: np.random.
             lu = spla.splu(A, permc_spec="COLAMD")
         except RuntimeError as exc:  # exactly singular
             raise _FactorError(str(exc)) from exc
-        return _Factor(lu.solve, -1, "superlu", lu.L.nnz + lu.U.nnz)
+        return _Factor(lu.solve, -1, "superlu", lu.nnz)
     for spec in ("COLAMD", "MMD_ATA"):
         try:
             lu = spla.splu(A, permc_spec=spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
@@ -508,7 +512,7 @@ def _factor(C: sp.csr_matrix, sigma: float, *, need_count: bool, rng: np.random.
         if be > 1e-8:
             continue
         count = int(np.count_nonzero(d < 0))
-        nnz = lu.L.nnz + lu.U.nnz
+        nnz = lu.nnz
         if be <= 1e-12:
             return _Factor(lu.solve, count, f"superlu-ldl({spec})", nnz)
         # the count is sound but the unpivoted solves are not accurate enough: solve with a pivoted LU
@@ -517,7 +521,7 @@ def _factor(C: sp.csr_matrix, sigma: float, *, need_count: bool, rng: np.random.
             lu2 = spla.splu(A, permc_spec="COLAMD")
         except RuntimeError as exc:
             raise _FactorError(str(exc)) from exc
-        return _Factor(lu2.solve, count, f"superlu-ldl({spec})+lu", lu2.L.nnz + lu2.U.nnz)
+        return _Factor(lu2.solve, count, f"superlu-ldl({spec})+lu", lu2.nnz)
     # fall back: a pivoted LU for the solves, a dense LDLᵀ for the count
     if A.shape[0] > _LDL_MAX_N:
         raise _FactorError(f"no symmetric factorization of C - {sigma:g} I could give the inertia")
@@ -525,7 +529,7 @@ def _factor(C: sp.csr_matrix, sigma: float, *, need_count: bool, rng: np.random.
         lu = spla.splu(A, permc_spec="COLAMD")
     except RuntimeError as exc:
         raise _FactorError(str(exc)) from exc
-    return _Factor(lu.solve, _dense_inertia(A), "superlu+dense-ldl", lu.L.nnz + lu.U.nnz)
+    return _Factor(lu.solve, _dense_inertia(A), "superlu+dense-ldl", lu.nnz)
 
 
 def _scaled_operator(W: sp.csr_matrix, mass: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -577,7 +581,14 @@ def _first_shift(C: sp.csr_matrix) -> float:
     return -1e-6 * (mean if mean > 0 else 1.0)
 
 
-def _shift_invert(C: sp.csr_matrix, k: int, tol: float, norm_c: float) -> tuple[np.ndarray, np.ndarray]:
+def _shift_invert(
+    C: sp.csr_matrix, k: int, tol: float, norm_c: float, null: _NullSpace | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """One ARPACK run on ``(C − σI)⁻¹`` (one SuperLU factorization), σ just below 0.
+
+    A known null space (fewer than k vectors) is projected out of the operator and prepended exactly:
+    Lanczos without blocks is poor at large multiplicities.
+    """
     n = C.shape[0]
     sigma = _first_shift(C)
     rng = np.random.default_rng(_SEED)
@@ -585,11 +596,21 @@ def _shift_invert(C: sp.csr_matrix, k: int, tol: float, norm_c: float) -> tuple[
         fac = _factor(C, sigma, need_count=False, rng=rng)
     except _FactorError as exc:
         raise ComputationError(f"the factorization of W - σM failed at σ={sigma:g}: {exc}") from exc
-    op = spla.LinearOperator((n, n), matvec=fac.solve, matmat=fac.solve, dtype=np.float64)
-    ncv = min(n - 1, max(2 * k + 1, 20))
+    c = 0 if null is None else null.count
+    if c:
+        def apply(x: np.ndarray) -> np.ndarray:
+            y = fac.solve(null.project_cols(np.asarray(x, dtype=np.float64)))
+            return null.project_cols(y)
+    else:
+        apply = fac.solve
+    op = spla.LinearOperator((n, n), matvec=apply, matmat=apply, dtype=np.float64)
+    kk = k - c
+    ncv = min(n - 1, max(2 * kk + 1, 20))
     v0 = rng.standard_normal(n)
+    if c:
+        v0 = null.project_cols(v0)
     try:
-        lam, psi = spla.eigsh(C, k, sigma=sigma, which="LM", OPinv=op, ncv=ncv, v0=v0, tol=0.0)
+        lam, psi = spla.eigsh(C, kk, sigma=sigma, which="LM", OPinv=op, ncv=ncv, v0=v0, tol=0.0)
     except spla.ArpackNoConvergence as exc:
         raise ComputationError(
             f"ARPACK (shift-invert Lanczos) did not converge for k={k} eigenpairs of n={n} "
@@ -598,6 +619,9 @@ def _shift_invert(C: sp.csr_matrix, k: int, tol: float, norm_c: float) -> tuple[
         ) from exc
     order = np.argsort(lam, kind="stable")
     lam, psi = lam[order], np.asfortranarray(psi[:, order])
+    if c:
+        lam = np.concatenate([np.zeros(c), lam])
+        psi = np.asfortranarray(np.hstack([null.dense(), psi]))
     res = np.linalg.norm(C @ psi - psi * lam, axis=0) / norm_c
     if np.any(res > tol):
         raise ComputationError(
@@ -610,6 +634,58 @@ def _shift_invert(C: sp.csr_matrix, k: int, tol: float, norm_c: float) -> tuple[
 # ================================================================================================
 # spectrum slicing
 # ================================================================================================
+
+
+class _NullSpace:
+    """The known null space of C: one vector per connected component whose constant is in the kernel.
+
+    For a Laplacian (``W·1 = 0`` on every component, isolated vertices included) these are all the
+    zero eigenvalues. In the scaled coordinates ``ψ = M^{1/2} φ`` the vectors are
+    ``u_c = M^{1/2} 1_c / sqrt(1_cᵀ M 1_c)``, stored as a sparse ``(n, c)`` matrix so that projecting
+    them out costs O(n) per vector however many components there are.
+    """
+
+    def __init__(self, W: sp.csr_matrix, mass: np.ndarray):
+        from scipy.sparse.csgraph import connected_components
+
+        n = W.shape[0]
+        ncomp, labels = connected_components(W, directed=False)
+        rowsum = np.abs(np.asarray(W @ np.ones(n))).ravel()
+        absrow = np.asarray(abs(W) @ np.ones(n)).ravel()
+        bad = np.zeros(ncomp, dtype=bool)
+        np.logical_or.at(bad, labels, rowsum > 1e-10 * np.maximum(absrow, np.finfo(float).tiny))
+        null = ~bad
+        # components numbered by their smallest vertex (deterministic order)
+        first = np.full(ncomp, n, dtype=np.int64)
+        np.minimum.at(first, labels, np.arange(n))
+        order = np.argsort(first, kind="stable")
+        order = order[null[order]]
+        rank = np.full(ncomp, -1, dtype=np.int64)
+        rank[order] = np.arange(order.size)
+        col = rank[labels]
+        rows = np.flatnonzero(col >= 0)
+        col = col[rows]
+        self.count = int(order.size)
+        csum = np.bincount(col, weights=mass[rows], minlength=self.count)
+        vals = np.sqrt(mass[rows]) / np.sqrt(csum[col])
+        self.U = sp.csr_matrix((vals, (rows, col)), shape=(n, self.count))  # ψ-space, orthonormal columns
+        self.Ut = self.U.T.tocsr()
+
+    def project_rows(self, Xt: np.ndarray) -> np.ndarray:
+        """Remove the null-space components from the rows of ``Xt`` (b × n), in place."""
+        if self.count:
+            Xt -= np.asarray(self.U @ (self.Ut @ Xt.T)).T
+        return Xt
+
+    def project_cols(self, X: np.ndarray) -> np.ndarray:
+        """``X`` (n × p) without its null-space components (a new array)."""
+        if not self.count:
+            return X
+        return X - np.asarray(self.U @ (self.Ut @ X))
+
+    def dense(self, k: int | None = None) -> np.ndarray:
+        m = self.count if k is None else min(k, self.count)
+        return np.asfortranarray(self.U[:, :m].toarray())
 
 
 class _Inconsistent(Exception):
@@ -719,6 +795,7 @@ def _lanczos_window(
     thresh: Callable[[np.ndarray, float], np.ndarray],
     hard: float,
     rng: np.random.Generator,
+    null: _NullSpace | None = None,
     max_restarts: int = 4,
 ) -> tuple[np.ndarray, np.ndarray]:
     """New eigenpairs of C near σ by block Lanczos on ``(C − σI)⁻¹``, deflating ``locked``.
@@ -728,8 +805,11 @@ def _lanczos_window(
     pair *in C* is estimated from ``(C − σI) Q_{j+1} R_{j+1}`` without forming the Ritz vectors, and
     confirmed explicitly before acceptance. Returns ``(λ, Ψ)`` (orthonormal columns, orthogonal to
     ``locked``): exactly ``need_below`` pairs with ``lo ≤ λ < σ`` and up to ``want_above`` converged
-    pairs ``λ ≥ σ`` (the ones nearest σ). Pairs with ``λ < lo`` are ignored (known already).
+    pairs ``λ ≥ σ`` (the ones nearest σ). Pairs with ``λ < lo`` are ignored (known already). The known
+    null space ``null`` is always projected out (cheaply, whatever its dimension).
     """
+    if null is not None and null.count == 0:
+        null = None
     n = C.shape[0]
     b = max(1, min(block, n))
     Csh = (C - sigma * sp.identity(n, format="csr")).tocsr()
@@ -749,15 +829,22 @@ def _lanczos_window(
         if rr:
             if Yl_t is not None:
                 Xs = Xs - Yl_t.T @ (Yl_t @ Xs)
+            if null is not None:
+                Xs = null.project_cols(Xs)
             Xs = _orthonormalize(Xs)
             gx = _gram(Xs, C @ Xs)
             _, V = np.linalg.eigh(0.5 * (gx + gx.T))
             Xs = Xs @ V
-        CX = C @ Xs
-        mu = np.einsum("ij,ij->j", Xs, CX)
-        res = np.linalg.norm(CX - Xs * mu, axis=0)
-        order = np.argsort(mu, kind="stable")
-        return mu[order], np.asfortranarray(Xs[:, order]), res[order]
+        p_ = Xs.shape[1]
+        mu = np.empty(p_)
+        res = np.empty(p_)
+        for j0 in range(0, p_, 32):  # in chunks: no n × p temporaries besides Xs itself
+            X = Xs[:, j0 : j0 + 32]
+            CXj = C @ X
+            mu[j0 : j0 + 32] = np.einsum("ij,ij->j", X, CXj)
+            CXj -= X * mu[j0 : j0 + 32]
+            res[j0 : j0 + 32] = np.linalg.norm(CXj, axis=0)
+        return mu, Xs, res
 
     stalled = 0
     for _restart in range(max_restarts + 200):
@@ -774,10 +861,13 @@ def _lanczos_window(
                 f"the sliced eigensolver did not converge near σ={sigma:g} after {max_restarts} restarts "
                 "without progress; try a larger band, method='shift_invert', or method='dense' for small meshes"
             )
-        p = 0 if Ylt is None else Ylt.shape[0]
+        p = (0 if Ylt is None else Ylt.shape[0]) + (0 if null is None else null.count)
         if n - p <= m_max + 2 * b:
             # the Krylov space would (nearly) fill the rest of the space: solve there exactly
-            mu, Xs = _dense_complement(C, Ylt)
+            full = Ylt
+            if null is not None:
+                full = null.dense().T if Ylt is None else np.vstack([Ylt, null.dense().T])
+            mu, Xs = _dense_complement(C, full)
             in_below = (mu >= lo) & (mu < sigma)
             if int(np.count_nonzero(in_below)) != nb_need:
                 raise _Inconsistent(
@@ -794,15 +884,21 @@ def _lanczos_window(
         m_cap -= m_cap % b
         if m_cap <= 0:
             raise ComputationError("the sliced eigensolver ran out of Krylov space (n too small for the band)")
-        Qt = np.empty((m_cap + b, n))  # rows are the Lanczos vectors
+        # rows are the Lanczos vectors; start with room for ~2.6 columns per wanted pair and grow
+        # (×1.5) up to m_cap, so that small requests do not hold a full-size basis
+        cap = min(m_cap, int(2.6 * (nb_need + na_want)) + 8 * b)
+        cap += (-cap) % b
+        Qt = np.empty((cap + b, n))
         Hb = np.zeros((b + 1, m_cap + b))
         X0 = rng.standard_normal((b, n))
-        if Ylt is not None:
-            for _ in range(2):
+        for _ in range(2):
+            if Ylt is not None:
                 X0 -= (X0 @ Ylt.T) @ Ylt
+            if null is not None:
+                null.project_rows(X0)
         Qt[:b], _ = _orth_rows(X0)
         target = nb_need + na_want
-        next_check = max(b, int(1.8 * target) + 2 * b)
+        next_check = max(b, int(2.1 * target) + 2 * b)  # ~2.2–2.6 columns per pair are needed
         next_check += (-next_check) % b
         prev_R = None
         prev_fail_max = None
@@ -812,6 +908,14 @@ def _lanczos_window(
         c1 = b
         for c0 in range(0, m_cap, b):
             c1 = c0 + b
+            if c1 + b > Qt.shape[0]:
+                grown = min(m_cap, int(1.5 * cap))
+                grown += (-grown) % b
+                cap = max(grown, c1)
+                bigger = np.empty((cap + b, n))
+                bigger[:c1] = Qt[:c1]
+                Qt = bigger
+                del bigger
             Qj_t = Qt[c0:c1]
             Z = fac.solve(Qj_t.T)
             Zt = np.ascontiguousarray(Z.T if Z.ndim == 2 else Z[None, :])
@@ -826,6 +930,8 @@ def _lanczos_window(
             Aj += hT[:, c0:c1]
             if Ylt is not None:
                 Zt -= (Zt @ Ylt.T) @ Ylt
+            if null is not None:
+                null.project_rows(Zt)
             Aj = 0.5 * (Aj + Aj.T)
             norm_a = max(1.0, float(np.abs(Aj).max()))
             Qn_t, R = _orth_rows(Zt)
@@ -836,6 +942,8 @@ def _lanczos_window(
                 for _ in range(2):
                     if Ylt is not None:
                         Zr -= (Zr @ Ylt.T) @ Ylt
+                    if null is not None:
+                        null.project_rows(Zr)
                     Zr -= (Zr @ Qa_t.T) @ Qa_t
                 Zr, _ = _orth_rows(Zr)
                 Qn_t = np.where(small[:, None], Zr, Qn_t)
@@ -898,7 +1006,8 @@ def _lanczos_window(
                     keep = good & (mu >= lo)
                     abv = np.flatnonzero(keep & (mu >= sigma))
                     keep[abv[na_want:]] = False
-                    sel_vals, sel_vecs = mu[keep], np.asfortranarray(Xs[:, keep])
+                    sel_vals, sel_vecs = mu[keep], (Xs if keep.all() else np.asfortranarray(Xs[:, keep]))
+                    del Xs
                     done = True
                     break
             # no new pair below σ for a while although some are missing: typically a cluster larger
@@ -910,12 +1019,13 @@ def _lanczos_window(
                 checks_since += 1
                 if checks_since >= 4 and c1 - best_c1 >= max(0.5 * c1, 16 * b):
                     break
-            next_check = c1 + max(b, int(0.08 * c1))
+            next_check = c1 + max(b, int(0.07 * c1))
             next_check += (-next_check) % b
         if verbose:
             _log.debug("window σ=%.6g lo=%.6g need=%d want=%d: %d columns, done=%s, %d locked, %s",
                        sigma, lo, need_below, want_above, c1, done, p, fac.how)
         if done:
+            del Qt, Hb
             got_vals.append(sel_vals)
             got_vecs.append(sel_vecs)
             break
@@ -956,12 +1066,17 @@ def _lanczos_window(
     if not got_vals:
         return np.empty(0), np.empty((n, 0))
     vals = np.concatenate(got_vals)
-    vecs = np.hstack(got_vecs)
     below = int(np.count_nonzero(vals < sigma))
     if below != need_below:
         raise _Inconsistent(f"found {below} pairs in [{lo:g}, {sigma:g}) but the inertia says {need_below}")
     order = np.argsort(vals, kind="stable")
-    return vals[order], np.asfortranarray(vecs[:, order])
+    if len(got_vecs) == 1:
+        vecs = got_vecs.pop()
+        if np.any(order != np.arange(order.size)):
+            vecs = vecs[:, order]
+    else:
+        vecs = np.hstack(got_vecs)[:, order]
+    return vals[order], np.asfortranarray(vecs)
 
 
 def _cluster_groups(vals: np.ndarray, scale: float, rtol: float = 1e-8) -> list[tuple[int, int]]:
@@ -988,8 +1103,13 @@ def _sliced(
     tol: float,
     norm_c: float,
     progress: Callable[[int, int], Any] | None,
+    null: _NullSpace | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Spectrum slicing (see the module docstring); returns the k smallest pairs of C."""
+    """Spectrum slicing (see the module docstring); returns the k smallest pairs of C.
+
+    The known null space ``null`` (fewer than k vectors) is taken as found from the start and is
+    projected out of every Lanczos basis instead of being locked vector by vector.
+    """
     n = C.shape[0]
     if k >= n:
         raise ParameterError(f"method='sliced' needs k < n; got k={k}, n={n} (use method='dense')")
@@ -1012,7 +1132,11 @@ def _sliced(
 
     vals_parts: list[np.ndarray] = []
     vecs_parts: list[np.ndarray] = []
-    all_vals = np.empty(0)
+    n_null = 0 if null is None else null.count
+    if n_null:
+        vals_parts.append(np.zeros(n_null))
+        vecs_parts.append(null.dense())
+    all_vals = np.zeros(n_null)
     lo = -np.inf  # everything below lo is found (verified by an inertia count)
     m_max = _window_columns(band, block)
     target = max(1, min(band // 2, (k + 1) // 2))
@@ -1079,17 +1203,23 @@ def _sliced(
         verify = False
         if need > 0 or have < k:
             remaining_after = k - (have + need)
-            want_above = 0 if remaining_after <= 0 else min(max(band - need, band // 3, 1), remaining_after + 2)
+            # about as many above σ as below (a lopsided window needs more columns per pair)
+            want_above = max(min(band - need, max(int(1.5 * need), band // 2)), band // 3, 1)
+            want_above = 0 if remaining_after <= 0 else min(want_above, remaining_after + 2)
             lock_from = lo - 0.25 * (sigma - lo) if np.isfinite(lo) else -np.inf
             locked = None
-            pieces = [x[:, v >= lock_from] for v, x in zip(vals_parts, vecs_parts) if np.any(v >= lock_from)]
+            pieces = [
+                x[:, v >= lock_from]
+                for i, (v, x) in enumerate(zip(vals_parts, vecs_parts))
+                if not (i == 0 and n_null) and np.any(v >= lock_from)
+            ]
             if pieces:
                 locked = np.hstack(pieces) if len(pieces) > 1 else pieces[0]
             del pieces
             try:
                 nv, nx = _lanczos_window(
                     C, fac, sigma, locked, lo, need, want_above,
-                    block=block, m_max=m_max, thresh=thresh, hard=tol * norm_c, rng=rng,
+                    block=block, m_max=m_max, thresh=thresh, hard=tol * norm_c, rng=rng, null=null,
                 )
             except _Inconsistent as exc:
                 raise ComputationError(
@@ -1144,8 +1274,10 @@ def _sliced(
         if dest.size:
             vecs[:, dest] = vecs_parts[p_i][:, order[dest] - offsets[p_i]]
         vecs_parts[p_i] = None  # free as we go
-    # re-orthonormalize within clusters of near-equal eigenvalues (they may come from two bands)
+    # re-orthonormalize within clusters of near-equal eigenvalues that come from two bands
     for i, j in _cluster_groups(vals, scale[0]):
+        if np.unique(part_of[i:j]).size < 2:
+            continue  # one band: orthonormal Ritz vectors already (or the exact null space)
         X = _orthonormalize(vecs[:, i:j])
         CX = C @ X
         g = X.T @ CX
@@ -1254,18 +1386,34 @@ def compute_eigenbasis(
     norm_c = _norm_inf(W, s)
     if progress is not None:
         progress(0, k)
-    if chosen == "dense":
+    null = _NullSpace(W, mass)
+    if null.count >= k:
+        # at least k components with the constant in the kernel (e.g. isolated vertices): the k
+        # smallest eigenvalues are 0 and their normalized indicator functions are eigenvectors
+        lam, psi = np.zeros(k), null.dense(k)
+    elif chosen == "dense":
         lam, psi = _dense(C, k)
     elif chosen == "shift_invert":
-        lam, psi = _shift_invert(C, k, tol, norm_c)
+        lam, psi = _shift_invert(C, k, tol, norm_c, null)
     else:
         lam, psi = _sliced(
-            C, k, band=band or DEFAULT_BAND, block=DEFAULT_BLOCK, tol=tol, norm_c=norm_c, progress=progress
+            C, k, band=band or DEFAULT_BAND, block=DEFAULT_BLOCK, tol=tol, norm_c=norm_c, progress=progress,
+            null=null,
         )
+    if 0 < null.count < k and chosen != "sliced":
+        # use the same basis of the null space as the sliced method: the normalized component
+        # indicators (when the computed null space is exactly theirs)
+        c = null.count
+        tiny = 1e-9 * norm_c
+        if np.all(np.abs(lam[:c]) <= tiny) and lam[c] > 1e3 * tiny:
+            lam = np.array(lam, dtype=np.float64)
+            psi = np.array(psi, dtype=np.float64, order="F")
+            lam[:c] = 0.0
+            psi[:, :c] = null.dense()
     vecs = np.asfortranarray(psi)
     vecs *= s[:, None]
     _apply_sign_convention(vecs)
-    if progress is not None and chosen != "sliced":
+    if progress is not None and (chosen != "sliced" or null.count >= k):
         progress(k, k)
     return Eigenbasis(np.ascontiguousarray(lam, dtype=np.float64), vecs, mass.copy(), chosen)
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
+import scipy.sparse.csgraph  # noqa: F401  (sp.csgraph)
 import scipy.sparse.linalg as spla
 import trimesh
 
@@ -181,11 +182,41 @@ def test_null_space_dimension_is_number_of_components(make, components, operator
     tiny = 1e-8 * lam_ref[-1]
     assert np.count_nonzero(np.abs(lam_ref) < tiny) == components
     assert np.count_nonzero(np.abs(eb.values) < tiny) == components
-    # the null space is spanned by the component indicator functions (M-orthonormal basis)
+    # the null space is spanned by the component indicator functions (M-orthonormal basis) ...
     null = eb.vectors[:, :components]
     P = null @ (null.T * mass)  # M-orthogonal projector onto the computed null space
     ones = np.ones(n)
     assert np.allclose(P @ ones, ones, atol=1e-6)
+    # ... which are the basis vectors, components ordered by their first vertex
+    labels = sp.csgraph.connected_components(W, directed=False)[1]
+    uniq, first = np.unique(labels, return_index=True)
+    ordered = uniq[np.argsort(first)]
+    for c in range(components):
+        ind = (labels == ordered[c]).astype(float)
+        np.testing.assert_allclose(null[:, c], ind / np.sqrt(mass @ ind), atol=1e-10)
+
+
+@pytest.mark.parametrize("method", ["dense", "shift_invert", "sliced"])
+def test_many_isolated_vertices(method):
+    # 300 unreferenced vertices (as in some scanned meshes): 301 zero eigenvalues, deflated exactly
+    V, F = icosphere(3)
+    n0 = len(V)
+    n = n0 + 300
+    W, mass = graph(F, n)
+    lam_ref, phi_ref = dense_reference(W, mass)
+    for k in (40, 340):
+        t = time.perf_counter()
+        eb = compute_eigenbasis(W, mass, k, method=method)
+        check_basis(eb, W, mass, k)
+        assert np.count_nonzero(eb.values == 0.0) == min(k, 301)
+        np.testing.assert_allclose(eb.values, lam_ref[:k], rtol=0, atol=1e-8 * lam_ref[-1])
+        if k == 40:
+            assert time.perf_counter() - t < 2.0
+            np.testing.assert_allclose(eb.vectors[:n0, 0], 1 / np.sqrt(n0))
+            for j in range(1, k):  # then isolated vertices n0, n0 + 1, ...
+                np.testing.assert_array_equal(np.flatnonzero(eb.vectors[:, j]), [n0 + j - 1])
+        else:
+            assert_same_eigenspaces(eb.vectors, phi_ref, mass, lam_ref, gap_k(lam_ref, 330) if gap_k(lam_ref, 330) <= k else 301)
 
 
 # --------------------------------------------------------------------------------------------

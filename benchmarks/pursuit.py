@@ -48,6 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _common import cpu_model  # noqa: E402  (benchmarks run as scripts)
+
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 DOC = ROOT / "docs" / "benchmarks.md"
@@ -55,15 +57,6 @@ SECTION = "## Sparse pursuits (S-OMP)"
 TARGET = 3.0
 
 
-def cpu_model() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-    except OSError:
-        out = ""
-    for line in out.splitlines():
-        if line.startswith("Model name:"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown CPU"
 
 
 # --- the patch ------------------------------------------------------------------------------------

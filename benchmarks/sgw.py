@@ -33,6 +33,8 @@ import numpy as np
 import scipy
 import scipy.sparse as sp
 
+from _common import cpu_model  # noqa: E402  (benchmarks run as scripts)
+
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 DOC = ROOT / "docs" / "benchmarks.md"
@@ -41,15 +43,6 @@ TARGET_SPEEDUP = 2.0
 TARGET_DIFF = 1e-8
 
 
-def cpu_model() -> str:
-    try:
-        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-    except OSError:
-        text = ""
-    for line in text.splitlines():
-        if line.strip().startswith("Model name:"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown CPU"
 
 
 def mesh_path(name: str) -> Path:

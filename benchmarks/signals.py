@@ -29,6 +29,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from _common import cpu_model  # noqa: E402  (benchmarks run as scripts)
+
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 DOC = ROOT / "docs" / "benchmarks.md"
@@ -37,15 +39,6 @@ K = 300
 TARGET_S = 1.0
 
 
-def cpu_model() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-    except OSError:
-        out = ""
-    for line in out.splitlines():
-        if line.startswith("Model name:"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown CPU"
 
 
 def timed(func, repeats: int) -> tuple[float, float, object]:

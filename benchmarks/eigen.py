@@ -311,7 +311,18 @@ def main(argv: list[str] | None = None) -> None:
         f"Inputs: {', '.join(inputs)}.{dropped_note} Targets: ≥ 5× for k = 1000 and ≥ 2× for k = 300 on fandisk and "
         "larger; residuals ≤ 1e-8.\n"
     )
-    body = header + "\n" + table(rows) + "\n"
+    notes = (
+        "How specframe gets there (`specframe/eigen.py`): `auto` picks dense LAPACK only for n ≤ 1,000 or "
+        "k ≥ n/2 (n ≤ 8,000) and spectrum slicing otherwise. Slicing factors `C − σI` "
+        "(`C = M^{-1/2}WM^{-1/2}`) once per shift with SuperLU (COLAMD, symmetric mode, no pivoting: an "
+        "`LDLᵀ` whose negative pivots count the eigenvalues below σ, Sylvester), runs a block Lanczos "
+        "(block 4, full reorthogonalization in row-major BLAS-3 passes, locking the pairs already found) "
+        "per band of about 160 pairs, stops each band as soon as the pairs found below its shift match "
+        "the inertia count, and checks the count at a gap above λ_k at the end. The plain call spends "
+        "its time in ARPACK's Lanczos bookkeeping with ncv = 2k + 1 vectors (quadratic in k), which is "
+        "why the ratio grows with k; for k = 100 both are dominated by the same kind of work.\n"
+    )
+    body = header + "\n" + table(rows) + "\n\n" + notes
     print()
     print(body)
     if args.markdown:

@@ -425,7 +425,7 @@ def _alternatives(n: int, k: int, method: str) -> str:
     if method == "dense":
         alts.append('use method="shift_invert" for few eigenpairs')
     alts.append("use a spectral filter by Chebyshev polynomials, which needs no eigenbasis")
-    alts.append("simplify the mesh to fewer vertices")
+    alts.append("simplify the mesh to a coarser mesh with fewer vertices")
     alts.append("raise max_memory if more memory is really available")
     return "; ".join(alts)
 

@@ -445,7 +445,12 @@ def test_invalid_inputs():
     assert n > 3
 
 
-def test_memory_limit_refuses_before_any_work():
+def test_memory_limit_refuses_before_any_work(monkeypatch):
+    def no_work(*args, **kwargs):
+        raise AssertionError("work started before the memory check")
+
+    for name in ("_scaled_operator", "_factor", "_dense", "_sliced", "_shift_invert", "_NullSpace"):
+        monkeypatch.setattr(eigen, name, no_work)
     n = 2_000_000
     W = sp.identity(n, format="csr")
     t = time.perf_counter()
@@ -456,7 +461,7 @@ def test_memory_limit_refuses_before_any_work():
     assert "MiB" in msg and "100 MiB" in msg
     needed = estimate_memory(n, 1000, n, "auto")
     assert f"{needed / 2**20:,.0f} MiB" in msg
-    for alternative in ("fewer eigenpairs", "Chebyshev", "sliced", "coarser" if False else "simplify"):
+    for alternative in ("fewer eigenpairs", "Chebyshev", "coarser mesh"):
         assert alternative in msg
     assert isinstance(info.value, MemoryError)
 
@@ -467,8 +472,11 @@ def test_memory_limit_on_a_real_mesh_and_estimates():
     n = W.shape[0]
     for m in ("dense", "shift_invert", "sliced"):
         need = estimate_memory(n, 20, W.nnz, m)
-        with pytest.raises(ResourceLimitError):
+        with pytest.raises(ResourceLimitError) as info:
             compute_eigenbasis(W, mass, 20, method=m, max_memory=need - 1)
+        assert f"{need / 2**20:,.0f} MiB" in str(info.value)
+        if m != "sliced":
+            assert "method=\"sliced\"" in str(info.value)
         compute_eigenbasis(W, mass, 20, method=m, max_memory=need)
     assert estimate_memory(10_000, 10, 70_000, "dense") >= 3 * 8 * 10_000**2
     assert estimate_memory(50_000, 1000, 350_000, "sliced") < estimate_memory(50_000, 1000, 350_000, "shift_invert")

@@ -43,6 +43,14 @@ class ResourceLimitError(SpecframeError, MemoryError):
     """A request would need more memory than allowed; refused before any work."""
 
 
+# --- compressed files -----------------------------------------------------------------------
+
+
+class CodecError(SpecframeError, ValueError):
+    """A compressed-mesh file cannot be read (not such a file, newer version, truncated, corrupt)
+    or a compression request cannot be encoded."""
+
+
 # --- cache ----------------------------------------------------------------------------------
 
 

@@ -35,13 +35,20 @@ class Shape:
     cache : specframe.cache.ArrayCache, optional
         Where eigenbases are stored; default the process-wide cache (``SPECFRAME_CACHE``).
         Pass ``False`` to compute without any disk cache.
+    canonical : bool, default False
+        Return canonical eigenbases (:func:`specframe.eigen.canonical_eigenbasis`): inside a
+        repeated eigenvalue, and for the sign of each eigenvector, a choice that depends only on
+        the eigenspace, not on the solver or the machine. The basis is computed past ``k`` until
+        the eigenspace that holds the ``k``-th pair is complete. Needed by anything that must
+        rebuild the same basis elsewhere (the compressed-mesh decoder).
     """
 
-    def __init__(self, mesh: Mesh, cache=None):
+    def __init__(self, mesh: Mesh, cache=None, *, canonical: bool = False):
         if not isinstance(mesh, Mesh):
             raise TypeError(f"Shape needs a specframe.Mesh, got {type(mesh).__name__}; use Shape(Mesh(V, F))")
         self.mesh = mesh
         self._cache_arg = cache
+        self.canonical = bool(canonical)
         self._laplacians: dict[str, LaplacianMatrices] = {}
         self._bases: dict[str, object] = {}
         self._scalars: dict[tuple, float] = {}
@@ -100,33 +107,67 @@ class Shape:
         ``method`` is ``"auto"`` (by size), ``"dense"``, ``"shift_invert"`` or ``"sliced"`` (see
         :func:`specframe.eigen.compute_eigenbasis`). Several components give several zero
         eigenvalues (one per component); the basis of that null space is M-orthonormal but
-        otherwise arbitrary. Raises :class:`~specframe.errors.ResourceLimitError` before any work
+        otherwise arbitrary (unless the shape is ``canonical``). Raises :class:`~specframe.errors.ResourceLimitError` before any work
         when the computation would not fit in ``max_memory`` bytes.
         """
-        from .cache import cache_key
-        from .eigen import Eigenbasis, compute_eigenbasis, validate_k
+        from .eigen import validate_k
 
         op = self._operator(laplacian, params)
         token = op.cache_token()
         validate_k(k, self.n_vertices, method)
         held = self._bases.get(token)
-        if held is not None and held.k >= k:
+        if held is not None and self._serves(held, k):
             return held if held.k == k else held.truncate(k)
+        options = dict(method=method, max_memory=max_memory, progress=progress)
+        if not self.canonical:
+            basis = self._computed_eigenbasis(k, op, token, **options)
+        else:
+            basis = self._canonical_eigenbasis(k, op, token, **options)
+        self._bases[token] = basis
+        return basis if basis.k == k else basis.truncate(k)
+
+    def _serves(self, held, k: int) -> bool:
+        """Whether a held basis answers a request for ``k`` pairs (canonical: its last eigenspace,
+        which may be incomplete, must start at or after ``k``)."""
+        if held.k < k:
+            return False
+        if not self.canonical or held.k == self.n_vertices:
+            return True
+        from .eigen import eigenspace_ranges
+
+        return eigenspace_ranges(held.values)[-1][0] >= k
+
+    def _canonical_eigenbasis(self, k: int, op, token: str, **options):
+        """Compute past ``k`` until the eigenspace holding pair ``k`` is complete, then canonicalize."""
+        from .eigen import canonical_eigenbasis, eigenspace_ranges
+
+        n = self.n_vertices
+        want = min(n, k + 8)
+        while True:
+            basis = self._computed_eigenbasis(want, op, token, **options)
+            if basis.k > want:  # a larger cached basis came back
+                want = basis.k
+            if want == n or eigenspace_ranges(basis.values)[-1][0] >= k:
+                return canonical_eigenbasis(basis)
+            want = min(n, 2 * want)
+
+    def _computed_eigenbasis(self, k: int, op, token: str, *, method, max_memory, progress):
+        """The solver's (or the disk cache's) basis of at least ``k`` pairs."""
+        from .cache import cache_key
+        from .eigen import Eigenbasis, compute_eigenbasis
+
         key = cache_key(self.mesh.digest, token, "eigenbasis")
         cache = self.cache
         if cache is not None:
             entry = cache.load(key)
             if entry is not None and int(entry.attrs.get("k", 0)) >= k:
-                basis = Eigenbasis(values=entry.arrays["values"], vectors=entry.arrays["vectors"],
-                                   mass=entry.arrays["mass"], method=str(entry.attrs.get("method", "cached")))
-                self._bases[token] = basis
-                return basis if basis.k == k else basis.truncate(k)
+                return Eigenbasis(values=entry.arrays["values"], vectors=entry.arrays["vectors"],
+                                  mass=entry.arrays["mass"], method=str(entry.attrs.get("method", "cached")))
         mats = self.laplacian(op)
         start = time.perf_counter()
         basis = compute_eigenbasis(mats.stiffness, mats.mass, k, method=method, max_memory=max_memory,
                                    progress=progress)
         seconds = time.perf_counter() - start
-        self._bases[token] = basis
         if cache is not None:
             cache.store(key, {"values": basis.values, "vectors": basis.vectors, "mass": basis.mass},
                         {"k": int(basis.k), "method": basis.method, "laplacian": token,

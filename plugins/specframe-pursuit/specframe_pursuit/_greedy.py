@@ -123,7 +123,10 @@ class _Correlations:
             return
         U = self.problem.correlate(np.column_stack([d for _, d, _ in directions]))
         for i, (g, _, b) in enumerate(directions):
-            g.C -= np.outer(U[:, i], b)
+            if getattr(g, "perp", None) is not None:  # ORMP: ‖P⊥a_j‖² loses ⟨q, a_j⟩²_w
+                g.perp -= U[:, i] ** 2
+            if g.C is not None:
+                g.C -= np.outer(U[:, i], b)
             g.since_refresh += 1
 
 
@@ -146,12 +149,12 @@ class _Run:
             g.done = g.norm_y == 0.0 or (tol is not None and tol >= 1.0)
             self.states.append(g)
 
-    def run(self, choose, advance) -> None:
+    def run(self, choose, advance, scorer=None) -> None:
         """Step every running group until all are done.
 
         At each step, ``choose(g, score)`` gives the atom that group ``g`` selects from the scores
-        ``Σ_c |⟨r_c, a_j⟩_w| / ‖a_j‖_w`` (``None``: the group stops; so does a score that is numerically
-        zero), then ``advance(g, j, a_j, step)`` takes the step (single-threaded BLAS) and returns
+        ``Σ_c |⟨r_c, a_j⟩_w| / ‖a_j‖_w`` (or ``scorer(g)``, returning scores and the value a useful
+        score must exceed; ``None``: the group stops; so does a score that is numerically zero), then ``advance(g, j, a_j, step)`` takes the step (single-threaded BLAS) and returns
         ``(d, b)`` when the group's residual lost ``d bᵀ`` and its correlations are to be updated (else
         ``None``).
         """
@@ -164,9 +167,12 @@ class _Run:
             self.tracker.refresh(active, self.R)
             picks = []
             for g in active:
-                score = np.abs(g.C).sum(axis=1) * self.inv
+                if scorer is None:
+                    score, floor = np.abs(g.C).sum(axis=1) * self.inv, ZERO_RTOL * g.norm_y
+                else:
+                    score, floor = scorer(g)
                 j = choose(g, score)
-                if j is None or not score[j] > ZERO_RTOL * g.norm_y:
+                if j is None or not score[j] > floor:
                     g.done = True
                     continue
                 picks.append((g, j, self.columns(j)))
@@ -223,11 +229,41 @@ class _OMPGroup:
         return GroupResult(self.channels, self.support, self.first_step, self.X, self.history)
 
 
+#: ORMP: an atom whose component orthogonal to the selected span has lost all but this fraction of its
+#: squared norm is (numerically) in that span and is not selected (float64; float32 correlations).
+ORMP_DEPENDENT_RTOL = 1e-9
+ORMP_DEPENDENT_RTOL_LOW = 1e-5
+
+
 def orthogonal_pursuit(problem: Problem, groups: list[np.ndarray], max_atoms: int, tol: float | None,
-                       owner: str) -> list[GroupResult]:
-    """OMP (groups of one channel) or S-OMP (one group of all channels): see the module doc."""
-    run = _Run(problem, groups, tol, lambda ch, Yg, norm_y: _OMPGroup(ch, Yg, norm_y, min(max_atoms, 64)))
+                       owner: str, criterion: str = "omp") -> list[GroupResult]:
+    """OMP (groups of one channel) or S-OMP (one group of all channels): see the module doc.
+
+    ``criterion="ormp"``: order-recursive matching pursuit (also known as orthogonal least squares):
+    the atom chosen is the one whose addition reduces the residual most, ``argmax_j ‖C_j‖² / ‖P⊥a_j‖²_w``
+    (``C_j`` the correlations of atom ``j`` with the residual over the group's channels, ``P⊥`` the
+    projector onto the complement of the selected atoms' span), M-ORMP for several channels (Cotter,
+    Rao, Engan & Kreutz-Delgado 2005). ``‖P⊥a_j‖²`` is kept for every atom by subtracting
+    ``⟨q, a_j⟩²_w`` after each step (``q`` the new orthonormal direction), which costs nothing more
+    than OMP: ``Aᵀ W q`` is the correlation update OMP computes anyway.
+    """
+    ormp = criterion == "ormp"
+
+    def new_group(ch, Yg, norm_y):
+        g = _OMPGroup(ch, Yg, norm_y, min(max_atoms, 64))
+        if ormp:
+            g.perp = problem.squared_norms().astype(np.float64).copy()
+            low = problem.correlation_dtype != np.float64
+            g.perp_floor = (ORMP_DEPENDENT_RTOL_LOW if low else ORMP_DEPENDENT_RTOL) * g.perp
+        return g
+
+    run = _Run(problem, groups, tol, new_group)
     dependent = []
+
+    def ormp_scores(g):
+        alive = g.perp > g.perp_floor
+        score = np.where(alive, np.sum(g.C * g.C, axis=1) / np.where(alive, g.perp, 1.0), -1.0)
+        return score, (ZERO_RTOL * g.norm_y) ** 2
 
     def choose(g, score):
         score[g.selected] = -1.0
@@ -251,7 +287,8 @@ def orthogonal_pursuit(problem: Problem, groups: list[np.ndarray], max_atoms: in
         g.first_step.append(step)
         g.selected = np.append(g.selected, j)
         g.X = g.chol.back_solve(g.Z[: k + 1])
-        if not run.record(g, g.Y - g.cols[:, : k + 1] @ g.X, k + 1 >= max_atoms):
+        update = run.record(g, g.Y - g.cols[:, : k + 1] @ g.X, k + 1 >= max_atoms)
+        if g.done or not (update or ormp):  # ORMP needs Aᵀ W q at every step for ‖P⊥a_j‖²
             return None
         # the residual lost its component along q = (a − P_S a) / ‖a − P_S a‖_w, the new orthonormal
         # direction: R ← R − q zᵀ, hence Aᵀ W R ← Aᵀ W R − (Aᵀ W q) zᵀ
@@ -259,7 +296,7 @@ def orthogonal_pursuit(problem: Problem, groups: list[np.ndarray], max_atoms: in
         q = (a - g.cols[:, :k] @ u) / pivot if k else a / pivot
         return q, z
 
-    run.run(choose, advance)
+    run.run(choose, advance, ormp_scores if ormp else None)
     if dependent:
         j, k = dependent[0]
         warnings.warn(

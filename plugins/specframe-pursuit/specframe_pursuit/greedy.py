@@ -8,6 +8,9 @@ All four solve ``min ‖Y − A X‖²_w`` over the observed rows, in the dictio
   their Gram matrix (one triangular solve per new atom, never refactored, the full ``AᵀA`` never formed);
 * ``somp``: simultaneous OMP (the method's Algorithm 1): one support shared by all channels, the atom
   maximizing ``Σ_c |⟨r_c, a⟩_w| / ‖a‖_w``;
+* ``ormp`` / ``sormp``: order-recursive matching pursuit (orthogonal least squares) and its
+  simultaneous version M-ORMP: the same least squares as OMP, but each step adds the atom that reduces
+  the residual most after the refit (``⟨r, a⟩²_w / ‖P⊥a‖²_w``), not the most correlated one;
 * ``mp`` / ``smp``: matching pursuit and its simultaneous version: only the selected atom's
   coefficient changes (by the projection of the residual on it); atoms may be selected again.
 
@@ -61,9 +64,11 @@ class OMP(_Greedy):
         check.correlation_dtype(correlation_dtype, type(self).name)
         self.correlation_dtype = correlation_dtype
 
+    criterion = "omp"
+
     def solve(self, atoms, Y, *, rows=None, n_atoms=None, tol=None) -> SparseCode:
         problem, budget, t, groups = self._setup(atoms, Y, rows, n_atoms, tol)
-        results = orthogonal_pursuit(problem, groups, budget, t, self.name)
+        results = orthogonal_pursuit(problem, groups, budget, t, self.name, criterion=self.criterion)
         return assemble(results, problem.Y.shape[1])
 
 
@@ -76,6 +81,38 @@ class SOMP(OMP):
 
     name = "somp"
     summary = "simultaneous orthogonal matching pursuit: one support shared by all channels"
+    tags = {"exact_recovery": True, "deterministic": True, "simultaneous": True, "monotone_residuals": True}
+    simultaneous = True
+
+
+class ORMP(OMP):
+    """Order-recursive matching pursuit (orthogonal least squares), each channel independently.
+
+    Like :class:`OMP` (the same least squares on the selected atoms) but each step selects the atom
+    that reduces the residual most once the coefficients are refitted,
+    ``argmax_j ⟨r, a_j⟩²_w / ‖P⊥a_j‖²_w`` with ``P⊥`` the projector onto the complement of the selected
+    atoms' span — not the atom most correlated with the residual. On coherent dictionaries (spectral
+    wavelets of neighbouring centres and scales) it reaches a smaller residual with the same number of
+    atoms. Same cost per step as OMP. Parameters as :class:`OMP`.
+
+    References: S. Chen, S. A. Billings and W. Luo, "Orthogonal least squares methods and their
+    application to non-linear system identification", Int. J. Control 50(5), 1989; S. F. Cotter,
+    B. D. Rao, K. Engan and K. Kreutz-Delgado, "Sparse solutions to linear inverse problems with
+    multiple measurement vectors", IEEE Trans. Signal Process. 53(7), 2005 (M-ORMP).
+    """
+
+    name = "ormp"
+    summary = "order-recursive matching pursuit (orthogonal least squares), each channel on its own"
+    criterion = "ormp"
+
+
+class SORMP(ORMP):
+    """Simultaneous ORMP (M-ORMP): one support for all channels, the atom whose addition reduces the
+    Frobenius norm of the residual most, ``argmax_j Σ_c ⟨r_c, a_j⟩²_w / ‖P⊥a_j‖²_w``. Parameters as
+    :class:`OMP`."""
+
+    name = "sormp"
+    summary = "simultaneous order-recursive matching pursuit (M-ORMP): the atom that most reduces the residual"
     tags = {"exact_recovery": True, "deterministic": True, "simultaneous": True, "monotone_residuals": True}
     simultaneous = True
 

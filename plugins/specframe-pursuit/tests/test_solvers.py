@@ -18,7 +18,7 @@ from specframe import registry
 from specframe.errors import ParameterError, ResourceLimitError
 from specframe.interfaces import SparseCode
 
-from specframe_pursuit import MP, OMP, SMP, SOMP, L1, PursuitWarning, SklearnLassoLars, SklearnOMP
+from specframe_pursuit import MP, OMP, ORMP, SMP, SOMP, SORMP, L1, PursuitWarning, SklearnLassoLars, SklearnOMP, Truncation
 
 sklearn_lm = pytest.importorskip("sklearn.linear_model")
 
@@ -464,7 +464,7 @@ def test_parameter_errors():
 
 def test_registry_names_and_entry_points():
     expected = {"mp": MP, "omp": OMP, "smp": SMP, "somp": SOMP, "l1": L1, "sklearn_omp": SklearnOMP,
-                "sklearn_lasso_lars": SklearnLassoLars}
+                "sklearn_lasso_lars": SklearnLassoLars, "ormp": ORMP, "sormp": SORMP, "truncation": Truncation}
     pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
     eps = pyproject["project"]["entry-points"]["specframe.solvers"]
     assert set(eps) == set(expected)
@@ -475,8 +475,8 @@ def test_registry_names_and_entry_points():
         assert isinstance(registry.create("solver", name), cls)
     assert set(pyproject["project"]["dependencies"]) >= {"specframe"}
     tags = {name: cls.get_tags() for name, cls in expected.items()}
-    assert {n for n, t in tags.items() if t["simultaneous"]} == {"smp", "somp"}
-    assert {n for n, t in tags.items() if t["exact_recovery"]} == {"omp", "somp", "sklearn_omp"}
+    assert {n for n, t in tags.items() if t["simultaneous"]} == {"smp", "somp", "sormp", "truncation"}
+    assert {n for n, t in tags.items() if t["exact_recovery"]} == {"omp", "somp", "sklearn_omp", "ormp", "sormp"}
     assert all(t["deterministic"] for t in tags.values())
 
 

@@ -188,6 +188,8 @@ def _sgw_plan(n: int, method: str, n_eigenvectors: int | None, fallback_deflatio
         return "exact", n
     if method == "auto" and k_req is None and n <= AUTO_EXACT_MAX_N:
         return "exact", n
+    if k_req is None and fallback_deflation is not None and int(fallback_deflation) >= n:
+        return "exact", n  # the whole spectrum is computed anyway: nothing is left to approximate
     K = k_req if k_req is not None else (0 if fallback_deflation is None else min(int(fallback_deflation), n - 1))
     return "chebyshev", K
 

@@ -479,3 +479,13 @@ def test_declared_unit_norm_is_true(name):
     norms = np.sqrt((w[:, None] * cols**2).sum(axis=0))
     alive = norms > 1e-12
     np.testing.assert_allclose(norms[alive], 1.0, atol=1e-10)
+
+
+def test_sgw_mhb_with_the_whole_eigenbasis_uses_exact_atoms_at_any_size(monkeypatch, ico1):
+    # fraction=1.0 computes every eigenpair for the MHB part: the SGW part must then use them exactly,
+    # not deflate n−1 pairs and fit Chebyshev polynomials to what is left (orders in the hundreds).
+    monkeypatch.setattr(dictionaries, "AUTO_EXACT_MAX_N", 10)
+    A = SGWMHB(fraction=1.0).build(shape_of(ico1))
+    assert isinstance(A.parts[0], SpectralFilterAtoms) and A.parts[0].method == "exact"
+    B = SGWMHB(n_eigenvectors=10).build(shape_of(ico1))
+    assert isinstance(B.parts[0], ChebyshevFilterAtoms)

@@ -207,7 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="specframe", formatter_class=fmt, parents=[common],
         description="Spectral shape analysis of triangle meshes.",
         epilog="examples:\n  specframe info gen:torus\n  specframe spectrum mesh.obj -k 100 -o spectrum.png\n"
-               "  specframe plugins\n\ngenerated shapes:\n" + describe_generators(),
+               "  specframe compress cow.obj -o cow.sfc --ratio 0.2 --report\n  specframe plugins\n\ngenerated shapes:\n" + describe_generators(),
     )
     parser.add_argument("--version", action="version", version=f"specframe {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -249,6 +249,10 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="examples:\n  specframe cache info\n  SPECFRAME_CACHE=/tmp/sf specframe cache clear")
     p.add_argument("action", choices=["info", "clear"])
     p.set_defaults(handler=cmd_cache)
+
+    from .cli_tasks import add_parsers
+
+    add_parsers(sub, common, fmt)
 
     from .registry import plugin_manager
 

@@ -1,0 +1,206 @@
+"""Compression by sparse approximation (chapter 3): budgets, patches, pipelines, round trips."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from specframe import Mesh, shapes
+from specframe.errors import ParameterError
+from specframe.metrics import combined_error, geometric_error
+from specframe.tasks import budget
+from specframe.tasks.compress import compress, decompress, smooth
+from specframe.tasks.patches import partition, patches
+from specframe.tasks.pipeline import KARNI_GOTSMAN, METHOD_PIPELINES, Pipeline
+
+
+def _triangle_plus(mesh: Mesh) -> Mesh:
+    """``mesh`` plus a separate single triangle far away (a component too small for any budget)."""
+    tri = np.array([[5.0, 5.0, 5.0], [5.1, 5.0, 5.0], [5.0, 5.1, 5.0]])
+    return Mesh(np.vstack([mesh.vertices, tri]), np.vstack([mesh.faces, [[0, 1, 2]] + np.array(mesh.n_vertices)]))
+
+
+SHAPES = {
+    "sphere": shapes.icosphere(2),
+    "torus": shapes.torus(major_sections=18, minor_sections=9),
+    "cube": shapes.cube(2),
+    "two components": shapes.two_spheres(2),
+    "boundary": shapes.hemisphere(2),
+}
+
+
+# --- the accounting of eq. 3.3.8 ------------------------------------------------------------------
+
+
+def test_ratio_accounting_is_equation_3_3_8():
+    n, m, k = 1000, 5000, 176
+    expected = (3 * k * 32 + min(m, k * math.ceil(math.log2(m)))) / (3 * n * 32)
+    assert budget.compression_ratio(n, k, m) == pytest.approx(expected)
+    # the bit vector is cheaper when the support is dense
+    assert budget.index_bits(900, 5000) == 5000
+    assert budget.compression_ratio(n, 200, m, prefix=True) == pytest.approx(0.2)
+    # eq. 3.3.9 with m = αn and k = k' = 32
+    alpha = 5
+    assert budget.compression_ratio(n, k, alpha * n) == pytest.approx(
+        k / n + min(alpha / 96, k * math.ceil(math.log2(alpha * n)) / (96 * n)))
+
+
+@pytest.mark.parametrize("ratio", [0.05, 0.2, 0.4, 0.8, 1.0])
+@pytest.mark.parametrize("prefix", [False, True])
+def test_budget_is_the_largest_that_fits(ratio, prefix):
+    n, m = 700, 3500
+    k = budget.atoms_for_ratio(ratio, n, m, prefix=prefix)
+    assert budget.compression_ratio(n, k, m, prefix=prefix) <= ratio + 1e-12
+    if k < min(n, m):
+        assert budget.compression_ratio(n, k + 1, m, prefix=prefix) > ratio
+    if prefix:
+        assert k == min(n, math.floor(ratio * n + 1e-9))
+
+
+@pytest.mark.parametrize("bad", [0, -0.1, 1.5, float("nan"), "0.2", True])
+def test_bad_ratios_are_refused(bad):
+    with pytest.raises(ParameterError, match="ratio"):
+        budget.check_ratio(bad)
+
+
+# --- patches ----------------------------------------------------------------------------------------
+
+
+def test_patches_never_exceed_the_size_and_never_span_components():
+    mesh = shapes.two_spheres(3)
+    labels = partition(mesh.faces, mesh.n_vertices, 100)
+    sizes = np.bincount(labels)
+    assert sizes.max() <= 100 and sizes.sum() == mesh.n_vertices
+    comp = mesh.component_labels
+    for p in range(labels.max() + 1):
+        assert np.unique(comp[labels == p]).size == 1
+    # numbered by smallest vertex, and a function of the faces and labels only
+    firsts = [np.flatnonzero(labels == p)[0] for p in range(labels.max() + 1)]
+    assert firsts == sorted(firsts)
+    parts = patches(mesh.faces, labels)
+    assert sum(p.n_vertices for p in parts) == mesh.n_vertices
+    for p in parts:
+        assert np.all(np.diff(p.vertices) > 0) and p.faces.max() < p.n_vertices
+
+
+def test_a_component_smaller_than_the_patch_size_is_one_patch():
+    mesh = shapes.bumpy_sphere(3)
+    labels = partition(mesh.faces, mesh.n_vertices, mesh.n_vertices)
+    assert np.all(labels == 0)
+    with pytest.raises(ParameterError, match="patch_size"):
+        partition(mesh.faces, mesh.n_vertices, 0)
+
+
+# --- pipelines ----------------------------------------------------------------------------------------
+
+
+def test_a_dictionary_that_needs_geometry_is_refused_before_any_work():
+    with pytest.raises(ParameterError, match="connectivity"):
+        compress(shapes.icosphere(1), 0.3, dictionary="mhb", dictionary_params={"laplacian": "cotangent"})
+
+
+def test_unknown_names_and_parameters_are_clear():
+    with pytest.raises(Exception, match="sgw_mhbb|did you mean|available"):
+        compress(shapes.icosphere(1), 0.3, dictionary="sgw_mhbb")
+    with pytest.raises(ParameterError):
+        compress(shapes.icosphere(1), 0.3, solver_params={"correlation_dtype": "int8"})
+    with pytest.raises(ParameterError, match="bits"):
+        compress(shapes.icosphere(1), 0.3, bits=2)
+    with pytest.raises(ParameterError, match="smoothing"):
+        compress(shapes.icosphere(1), 0.3, smoothing=2.0)
+
+
+def test_the_method_defaults_use_the_whole_eigenbasis():
+    assert Pipeline("mhb", "smp").effective_dictionary_params() == {"fraction": 1.0}
+    assert Pipeline("sgw_mhb", "somp", {"n_eigenvectors": 20}).effective_dictionary_params() == {"n_eigenvectors": 20}
+    assert Pipeline("sgw", "somp").effective_dictionary_params() == {}
+    assert KARNI_GOTSMAN.prefix_support() and not METHOD_PIPELINES["somp+sgw_mhb"].prefix_support()
+
+
+# --- round trips ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", list(SHAPES))
+def test_round_trip_decodes_the_encoder_reconstruction(name):
+    mesh = SHAPES[name]
+    result = compress(mesh, 0.3, patch_size=60, hausdorff=False)
+    decoded = decompress(result.to_bytes())
+    expected = result.reconstruction.vertices
+    scale = np.abs(mesh.vertices).max()
+    assert np.abs(decoded.vertices - expected).max() <= 1e-6 * scale
+    np.testing.assert_array_equal(decoded.faces, mesh.faces)
+    report = result.report
+    assert report.n_patches == int(result.labels.max()) + 1 >= 2
+    assert report.accounted_ratio <= 0.3 + 1e-12 or report.raw_patches
+    assert report.file_bytes == len(result.to_bytes())
+    assert report.geometry_bytes + report.connectivity_bytes == report.file_bytes
+    assert report.bpv == pytest.approx(8 * report.file_bytes / mesh.n_vertices)
+    assert 0 < report.combined_error < 0.1
+
+
+def test_round_trip_through_a_file_and_the_original_frame(tmp_path):
+    mesh = Mesh(shapes.bumpy_sphere(2).vertices * 7.0 + [1.0, -2.0, 3.0], shapes.bumpy_sphere(2).faces)
+    result = compress(mesh, 0.4, dictionary="mhb", solver="smp", patch_size=80)
+    path = tmp_path / "m.sfc"
+    assert result.save(path) == path.stat().st_size
+    decoded = decompress(path, jobs=2)
+    np.testing.assert_allclose(decoded.vertices, result.reconstruction.vertices, atol=1e-9)
+    # the decoded mesh is in the input's frame (errors are measured in the unit-area frame)
+    assert geometric_error(mesh.vertices, decoded.vertices) < 0.1 * 7.0
+
+
+def test_a_patch_too_small_for_its_budget_stores_its_coordinates():
+    mesh = _triangle_plus(shapes.icosphere(2))
+    result = compress(mesh, 0.2, patch_size=1000)
+    assert result.report.raw_patches == 1
+    assert "budget below one atom" in result.report.raw_reasons[0]
+    decoded = decompress(result.to_bytes())
+    np.testing.assert_allclose(decoded.vertices[-3:], mesh.vertices[-3:], atol=1e-3)
+
+
+def test_karni_gotsman_at_full_ratio_reproduces_the_mesh():
+    mesh = shapes.bumpy_sphere(2)
+    result = compress(mesh, 1.0, pipeline=KARNI_GOTSMAN, patch_size=100, bits=24, hausdorff=False)
+    assert result.report.raw_patches == 0 and result.smoothing == 0.0
+    assert geometric_error(result.unit_original, result.unit_reconstruction) < 1e-6
+    decoded = decompress(result.to_bytes())
+    np.testing.assert_allclose(decoded.vertices, mesh.vertices, atol=1e-6)
+
+
+@pytest.mark.parametrize("label", list(METHOD_PIPELINES))
+def test_every_pipeline_reduces_the_error_as_the_ratio_grows(label):
+    mesh = shapes.bumpy_sphere(3)
+    errors = [compress(mesh, r, pipeline=METHOD_PIPELINES[label], patch_size=250, smoothing=0.0,
+                       hausdorff=False).report.combined_error for r in (0.05, 0.1, 0.2, 0.4)]
+    for a, b in zip(errors, errors[1:]):
+        assert b <= a * 1.02, errors
+    assert errors[-1] < 0.7 * errors[0]
+
+
+def test_sparse_pipelines_beat_karni_gotsman_on_a_bumpy_shape():
+    mesh = shapes.bumpy_sphere(3)
+    kg = compress(mesh, 0.2, pipeline=KARNI_GOTSMAN, patch_size=250, smoothing=0.0, hausdorff=False)
+    sgw = compress(mesh, 0.2, solver="sormp", patch_size=250, smoothing=0.0, hausdorff=False)
+    assert sgw.report.combined_error < kg.report.combined_error
+
+
+def test_the_smoothing_filter_is_chosen_by_the_encoder_and_applied_by_the_decoder():
+    mesh = shapes.bumpy_sphere(3)
+    plain = compress(mesh, 0.1, patch_size=250, smoothing=0.0, hausdorff=False)
+    auto = compress(mesh, 0.1, patch_size=250, hausdorff=False)
+    assert auto.report.combined_error <= plain.report.combined_error
+    fixed = compress(mesh, 0.1, patch_size=250, smoothing=0.3, hausdorff=False)
+    np.testing.assert_allclose(fixed.unit_reconstruction, smooth(plain.unit_reconstruction, mesh.faces, 0.3),
+                               atol=1e-12)
+    np.testing.assert_allclose(decompress(fixed.to_bytes()).vertices, fixed.reconstruction.vertices, atol=1e-9)
+    assert combined_error(plain.unit_original, fixed.unit_reconstruction, mesh.faces) == pytest.approx(
+        fixed.report.combined_error)
+
+
+def test_parallel_patches_give_the_same_file():
+    mesh = shapes.bumpy_sphere(3)
+    one = compress(mesh, 0.2, solver="sormp", patch_size=200, hausdorff=False)
+    two = compress(mesh, 0.2, solver="sormp", patch_size=200, jobs=2, hausdorff=False)
+    assert one.to_bytes() == two.to_bytes()

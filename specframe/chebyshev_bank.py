@@ -346,6 +346,16 @@ class EigenFilterBank:
         out = self._spread(self.analyze(X, dt), slice(None) if filters is None else np.asarray(filters), dt)
         return out[:, :, 0] if one_d else out
 
+    def spread(self, Z: Any, *, dtype: Any = None, filters: Any = None) -> np.ndarray:
+        """``Φ f_j(Λ) Z`` for every filter (or those in ``filters``): ``(J, n, c)`` from spectral
+        coefficients ``Z = ΦᵀMV (k, c)`` — :meth:`forward` without its :meth:`analyze`, for callers
+        that already have (and reuse) the coefficients."""
+        dt = _dtype(dtype)
+        Z = np.asarray(Z, dtype=dt)
+        if Z.ndim != 2 or Z.shape[0] != self.k:
+            raise ParameterError(f"spectral coefficients must have shape (k, c) = ({self.k}, c), got {Z.shape}")
+        return self._spread(Z, slice(None) if filters is None else np.asarray(filters), dt)
+
     def adjoint(self, U: Any, *, dtype: Any = None) -> np.ndarray:
         """``Σ_j Φ f_j(Λ) Φᵀ M U_j``: ``(n, c)`` from ``U (J, n, c)``."""
         dt = _dtype(dtype)

@@ -316,3 +316,29 @@ class StackedAtoms(Atoms):
             if sel.size:
                 out[:, sel] = p.atoms(idx[sel] - self.offsets[j])
         return out
+
+
+class SharedBasisAtoms(StackedAtoms):
+    """SGW atoms through an eigenbasis stacked with MHB atoms from the *same* eigenbasis.
+
+    The same operator as ``StackedAtoms([sgw, mhb])``, but ``A.T @ R`` computes the spectral
+    coefficients ``Z = Φᵀ R`` once: the MHB correlations are ``Z[:k]`` and the wavelet correlations
+    ``Φ G_f(Λ) Z / ν`` (one product with ``Φ`` saved per call, a third of the cost of a greedy
+    pursuit step on SGW+MHB). Built by :class:`~specframe_spectral.dictionaries.SGWMHB` when its SGW
+    part is exact and its MHB vectors are the first columns of that basis.
+    """
+
+    def __init__(self, sgw: SpectralFilterAtoms, mhb: EigenvectorAtoms):
+        super().__init__([sgw, mhb])
+        k = mhb.shape[1]
+        bank = sgw.filter_bank
+        if k > bank.k or sgw.dtype != mhb.dtype or not np.array_equal(mhb.vectors, bank.vectors[:, :k]):
+            raise ValueError("SharedBasisAtoms needs MHB vectors that are the first columns of the SGW eigenbasis")
+        self.k = int(k)
+
+    def _rmatmat(self, r: np.ndarray) -> np.ndarray:
+        sgw = self.parts[0]
+        bank = sgw.filter_bank
+        Z = bank.analyze(np.asarray(r, dtype=np.float64) / sgw.mass[:, None], sgw.dtype)  # Φᵀ r
+        Y = np.asarray(bank.spread(Z, dtype=sgw.dtype), dtype=np.float64) * sgw._inv[:, :, None]
+        return np.concatenate([Y.reshape(sgw.n_filters * sgw.n, -1), np.asarray(Z[:self.k], dtype=np.float64)])

@@ -20,6 +20,7 @@ from .atoms import (
     ChebyshevFilterAtoms,
     EigenvectorAtoms,
     FilterBankAtoms,
+    SharedBasisAtoms,
     SpectralFilterAtoms,
     StackedAtoms,
     _readonly,
@@ -378,7 +379,10 @@ class SGWMHB(_SGWParameters):
         # basis serves a smaller request).
         basis = shape.eigenbasis(max(k, plan[1]), laplacian=self.laplacian)
         sgw = self._sgw_part(shape, plan)
-        atoms = StackedAtoms([sgw, _mhb_atoms(basis, k, self.dtype)])
+        mhb = _mhb_atoms(basis, k, self.dtype)
+        shared = isinstance(sgw, SpectralFilterAtoms) and k <= sgw.filter_bank.k \
+            and np.array_equal(mhb.vectors, sgw.filter_bank.vectors[:, :k])
+        atoms = SharedBasisAtoms(sgw, mhb) if shared else StackedAtoms([sgw, mhb])
         atoms.scales = sgw.scales
         atoms.lambda_max = sgw.lambda_max
         return atoms

@@ -489,3 +489,14 @@ def test_sgw_mhb_with_the_whole_eigenbasis_uses_exact_atoms_at_any_size(monkeypa
     assert isinstance(A.parts[0], SpectralFilterAtoms) and A.parts[0].method == "exact"
     B = SGWMHB(n_eigenvectors=10).build(shape_of(ico1))
     assert isinstance(B.parts[0], ChebyshevFilterAtoms)
+
+
+def test_sgw_mhb_on_one_basis_shares_the_spectral_coefficients(ico1):
+    from specframe_spectral.atoms import SharedBasisAtoms
+
+    A = SGWMHB(fraction=1.0).build(shape_of(ico1))
+    assert isinstance(A, SharedBasisAtoms)
+    plain = StackedAtoms(A.parts)
+    R = np.random.default_rng(0).standard_normal((A.shape[0], 3))
+    np.testing.assert_allclose(A.T @ R, plain.T @ R, atol=1e-12)
+    np.testing.assert_allclose(A @ (A.T @ R), plain @ (plain.T @ R), atol=1e-10)

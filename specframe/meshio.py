@@ -172,8 +172,9 @@ def write_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray,
     """
     path = Path(path)
     suffix = _suffix(path, WRITE_FORMATS, "write")
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
+    from .atomic import atomic_path
+
+    with atomic_path(path, error=MeshFileError, what="mesh") as tmp:
         if suffix == ".obj":
             _write_obj(tmp, V, F, vertex_colors)
         elif suffix == ".off":
@@ -186,12 +187,6 @@ def write_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray,
 
             mesh = trimesh.Trimesh(V, F, process=False, vertex_colors=vertex_colors)
             mesh.export(str(tmp), file_type=suffix[1:])
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise MeshFileError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ParameterError
+from .atomic import atomic_path
 
 ERROR_MAP_FORMATS = (".ply", ".obj")
 RENDER_FORMATS = (".png",)
@@ -127,10 +128,6 @@ def _check_mesh(V, F, errors=None, name: str = "V") -> tuple[np.ndarray, np.ndar
     return V, F.astype(np.int64), errors
 
 
-def _temp_for(path: Path) -> Path:
-    return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
-
-
 def write_error_map(path: str | os.PathLike, V, F, errors, *, vmax: float | None = None,
                     cmap="inferno") -> Path:
     """Write the mesh ``V (n, 3)``, ``F (f, 3)`` with vertex colours encoding ``errors (n,)``.
@@ -157,15 +154,8 @@ def write_error_map(path: str | os.PathLike, V, F, errors, *, vmax: float | None
 
     mesh = trimesh.Trimesh(V, F, process=False, vertex_colors=colors)
     mesh.vertex_attributes["quality"] = errors.astype(np.float32)
-    tmp = _temp_for(path)
-    try:
+    with atomic_path(path, error=MeshFileError, what="error map") as tmp:
         mesh.export(str(tmp), file_type="ply")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise MeshFileError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 
@@ -249,15 +239,8 @@ def _face_colors(errors, F, vmax, cmap) -> np.ndarray:
 
 
 def _save(fig, path: Path, dpi: int) -> Path:
-    tmp = _temp_for(path)
-    try:
+    with atomic_path(path, error=ParameterError, what="picture") as tmp:
         fig.savefig(tmp, format="png", dpi=dpi, facecolor="white")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise ParameterError(f"{path}: cannot write the picture ({exc.strerror or exc})") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

@@ -120,7 +120,6 @@ import math
 import operator
 import os
 import struct
-import uuid
 import zlib
 from dataclasses import dataclass
 
@@ -251,31 +250,9 @@ def write_container(path, header: dict, sections: dict[str, bytes]) -> int:
     flushed, synced and renamed over ``path`` (:func:`os.replace`): readers see the old file or
     the complete new one, never a partial one. The temporary file is removed on failure.
     """
-    data = container_bytes(header, sections)
-    target = os.fspath(path)
-    directory, name = os.path.split(os.path.abspath(target))
-    tmp = os.path.join(directory, f".{name}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
-    except OSError as e:
-        raise CodecError(f"{target}: cannot write ({e.strerror or e}): check that the folder "
-                         f"{directory} exists and is writable") from e
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(e, OSError):
-            raise CodecError(f"{target}: cannot write ({e.strerror or e}): check the disk space and "
-                             f"permissions of {directory}") from e
-        raise
-    return len(data)
+    from ..atomic import write_bytes
+
+    return write_bytes(path, container_bytes(header, sections), error=CodecError, what="compressed file")
 
 
 class _Cursor:

@@ -26,9 +26,7 @@ up, an index outside the dictionary, a pipeline whose plugin is not installed) i
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -159,18 +157,9 @@ def section_sizes(data: bytes) -> dict[str, int]:
 
 def write_file(path, data: bytes) -> int:
     """Write ``data`` to ``path`` atomically (temporary file + rename); returns the byte count."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise CodecError(f"{path}: cannot write the compressed file ({exc.strerror or exc})") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return len(data)
+    from ..atomic import write_bytes
+
+    return write_bytes(path, data, error=CodecError, what="compressed file")
 
 
 # --------------------------------------------------------------------------------------------

@@ -250,9 +250,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=["info", "clear"])
     p.set_defaults(handler=cmd_cache)
 
-    from .cli_tasks import add_parsers
+    from . import cli_inpaint, cli_tasks
 
-    add_parsers(sub, common, fmt)
+    cli_tasks.add_parsers(sub, common, fmt)
+    cli_inpaint.add_parsers(sub, common, fmt)
 
     from .registry import plugin_manager
 

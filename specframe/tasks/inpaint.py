@@ -1,0 +1,259 @@
+"""Surface inpainting (chapter 4): recover missing geometry from the known vertices.
+
+``inpaint(mesh, known)`` estimates the coordinates of the unknown vertices (``known`` is an ``(n,)``
+bool mask, True = the position is trusted) by one of:
+
+* ``"sparse"`` — the method of the dissertation (section 4.4.2): the coefficients of the whole shape
+  in a dictionary built from the **connectivity** (default ``mhb``, the first ``fraction`` = 30 % of
+  the graph Laplacian's eigenvectors, section 4.4.4: "20 % to 50 %") are estimated from the known rows
+  only by a solver (default ``l1``: the penalized form of eq. 4.4.5 with the scaled-lasso default for
+  λ, or ``mode="constrained"`` for eq. 4.4.4; or any registered solver — ``omp``, ``somp``, …), and
+  the unknown vertices get ``Φ α̂`` (eq. 4.4.3);
+* ``"sparse_smooth"`` — the sparse estimate plus a thin-plate interpolation of what it leaves
+  unexplained on the known rows: ``x̂ = Φα̂ + TP(x′ − (Φα̂)_K)``, a prior combining sparsity (the
+  global structure, in the dictionary) and smoothness (the local detail, by the bi-Laplacian);
+* ``"lsm"`` / ``"harmonic"`` / ``"thin_plate"`` — the geometry-regularized baselines of
+  :mod:`specframe.tasks.baselines` (least-squares meshes, harmonic and bi-Laplacian interpolation).
+
+The input positions of unknown vertices are meaningless and never used: every operator is built
+from the connectivity (the dictionaries on a copy of the mesh whose positions are all zero, so the
+eigenbasis is also cached by connectivity alone), and the fits use the known rows only. A dictionary
+that depends on the vertex positions (e.g. ``laplacian="cotangent"``) is refused.
+
+The metric of the method (section 4.5.1) is the RMSE over the unknown vertices after scaling the
+*true* mesh into the unit cube (its longest bounding-box side is 1): ``sqrt(mean ‖x_i − x̂_i‖²)``
+over unknown ``i`` (the Euclidean norm per vertex; ``rmse_per_coordinate`` divides it by √3).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..mesh import Mesh
+
+#: The inpainting methods, by name.
+METHODS = ("sparse", "sparse_smooth", "lsm", "harmonic", "thin_plate")
+#: Default size of the MHB dictionary as a fraction of the vertices (the method: 20–50 %).
+DEFAULT_FRACTION = 0.3
+#: Constraint weight of the least-squares-meshes baseline.
+LSM_WEIGHT = 1000.0
+
+
+@dataclass
+class InpaintReport:
+    """Counts, timings and (when the truth is known) errors of one inpainting."""
+
+    method: str
+    n_vertices: int
+    n_unknown: int
+    n_known: int
+    dictionary: str = ""
+    solver: str = ""
+    n_atoms: int = 0
+    n_selected: int = 0
+    rmse: float = float("nan")
+    rmse_per_coordinate: float = float("nan")
+    max_error: float = float("nan")
+    seconds: float = 0.0
+    seconds_by_stage: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def __str__(self) -> str:
+        lines = [f"method             {self.method}"
+                 + (f" ({self.solver} on {self.dictionary}, {self.n_atoms} atoms, {self.n_selected} used)"
+                    if self.dictionary else ""),
+                 f"vertices           {self.n_vertices:,}: {self.n_unknown:,} unknown, {self.n_known:,} known"]
+        if np.isfinite(self.rmse):
+            lines.append(f"RMSE (unit cube)   {self.rmse:.4e} over the unknown vertices "
+                         f"({self.rmse_per_coordinate:.4e} per coordinate; max {self.max_error:.4e})")
+        lines.append(f"seconds            {self.seconds:.2f} ("
+                     + ", ".join(f"{k} {v:.2f}" for k, v in self.seconds_by_stage.items()) + ")")
+        return "\n".join(lines)
+
+
+@dataclass
+class InpaintResult:
+    """The estimate ``vertices (n, 3)`` (known rows as given, unknown rows estimated), the mask, the
+    sparse code (for the sparse methods) and the report."""
+
+    mesh: Mesh
+    known: np.ndarray
+    vertices: np.ndarray
+    report: InpaintReport
+    code: Any = None
+
+    @property
+    def result_mesh(self) -> Mesh:
+        """The mesh with the estimated positions."""
+        return Mesh(self.vertices, self.mesh.faces, source=self.mesh.source)
+
+    def errors(self, truth: np.ndarray) -> np.ndarray:
+        """Per-vertex error ``‖x − x̂‖`` against ``truth (n, 3)`` in the truth's unit-cube frame (0 on known rows)."""
+        return np.linalg.norm(self.vertices - truth, axis=1) / unit_cube_side(truth)
+
+
+def unit_cube_side(V: np.ndarray) -> float:
+    """The longest bounding-box side of ``V`` (scaling by its inverse puts the mesh in the unit cube)."""
+    side = float(np.max(V.max(axis=0) - V.min(axis=0)))
+    return side if side > 0 else 1.0
+
+
+def rmse_unknown(truth: np.ndarray, estimate: np.ndarray, unknown: np.ndarray) -> tuple[float, float]:
+    """``(RMSE, max error)`` over the unknown vertices, in the truth's unit-cube frame."""
+    if not unknown.any():
+        return 0.0, 0.0
+    d = np.linalg.norm(estimate[unknown] - truth[unknown], axis=1) / unit_cube_side(truth)
+    return float(np.sqrt(np.mean(d * d))), float(d.max())
+
+
+def check_known(known, n: int) -> np.ndarray:
+    """``known`` as an ``(n,)`` bool mask (also accepts indices of the known vertices)."""
+    arr = np.asarray(known)
+    if arr.dtype == bool:
+        if arr.shape != (n,):
+            raise ParameterError(f"the known mask must have shape (n,) = ({n},), got {arr.shape}")
+        mask = arr.copy()
+    else:
+        if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
+            raise ParameterError("known must be an (n,) bool mask or a 1-D array of vertex indices, "
+                                 f"got shape {arr.shape} and dtype {arr.dtype}")
+        if arr.size and (arr.min() < 0 or arr.max() >= n):
+            raise ParameterError(f"known vertex indices must be in 0..{n - 1}, got {arr.min()}..{arr.max()}")
+        mask = np.zeros(n, dtype=bool)
+        mask[arr] = True
+    if not mask.any():
+        raise ParameterError("no vertex is known: there is nothing to estimate the shape from; mark some vertices "
+                             "known (or use a smaller --missing ratio)")
+    return mask
+
+
+def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, dictionary_params: dict,
+            solver: str, solver_params: dict, channels: str, cache, stages: dict):
+    """``(Φα̂ (n, 3), code, dictionary size)`` fitted on the known rows."""
+    from .. import registry
+    from ..shape import Shape
+
+    params = dict(dictionary_params)
+    if dictionary in ("mhb", "sgw_mhb") and not {"fraction", "n_eigenvectors"} & set(params):
+        params["fraction"] = DEFAULT_FRACTION
+    dic = registry.create("dictionary", dictionary, **params)
+    if not dic.get_tags().get("connectivity_only", False):
+        raise ParameterError(f"dictionary {dictionary!r} with {params} depends on the vertex positions, but the "
+                             "positions of unknown vertices are meaningless: use a connectivity-only dictionary "
+                             "(for the spectral dictionaries laplacian='graph', the default)")
+    sparams = dict(solver_params)
+    solver_cls = registry.get("solver", solver)
+    if channels == "joint":
+        if _accepts(solver_cls, "joint"):
+            sparams.setdefault("joint", True)
+        elif not solver_cls.get_tags().get("simultaneous", False):
+            raise ParameterError(f"channels='joint' needs a solver with one support for x, y, z; {solver!r} codes "
+                                 "each channel on its own (use somp, smp, sormp, or l1)")
+    sol = registry.create("solver", solver, **sparams)
+    t0 = time.perf_counter()
+    shape = Shape(Mesh(np.zeros((mesh.n_vertices, 3)), mesh.faces), cache=cache)
+    atoms = dic.build(shape)
+    stages["decomposition"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    rows = np.flatnonzero(known)
+    code = sol.solve(atoms, Y, rows=rows)
+    cols = atoms.atoms(code.support) if hasattr(atoms, "atoms") else np.asarray(atoms)[:, code.support]
+    estimate = cols @ code.coefficients
+    stages["solve"] = time.perf_counter() - t1
+    return estimate, code, int(atoms.shape[1])
+
+
+def _accepts(cls, name: str) -> bool:
+    import inspect
+
+    try:
+        return name in inspect.signature(cls.__init__).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def inpaint(mesh: Mesh, known, *, method: str = "sparse", dictionary: str = "mhb",
+            dictionary_params: dict | None = None, solver: str = "l1", solver_params: dict | None = None,
+            channels: str = "separate", lsm_weight: float = LSM_WEIGHT, truth: np.ndarray | None = None,
+            cache=None) -> InpaintResult:
+    """Estimate the unknown vertices of ``mesh`` (see the module docstring).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Its unknown rows may hold anything (they are never read).
+    known : (n,) bool mask or indices of the known vertices
+    method : one of :data:`METHODS`
+    dictionary, dictionary_params, solver, solver_params :
+        The sparse methods' pipeline (registry names); ``mhb`` gets ``fraction=0.3`` unless sized.
+    channels : "separate" or "joint"
+        x, y, z coded each on its own, or with one shared support (``l1(joint=True)``: the group
+        lasso; or a simultaneous solver).
+    lsm_weight : float
+        Constraint weight ``w`` of least-squares meshes (``min ‖Lx‖² + w²‖Px − x′‖²``).
+    truth : (n, 3), optional
+        The true positions: the report then has the RMSE over the unknown vertices.
+    cache : as for :class:`~specframe.shape.Shape` (``False``: no disk cache for the eigenbasis).
+    """
+    from . import baselines
+
+    if method not in METHODS:
+        import difflib
+
+        close = difflib.get_close_matches(str(method), METHODS, n=1)
+        raise ParameterError(f"unknown inpainting method {method!r}; choose one of {', '.join(METHODS)}"
+                             + (f" (did you mean {close[0]!r}?)" if close else ""))
+    if channels not in ("separate", "joint"):
+        raise ParameterError(f"channels must be 'separate' or 'joint', got {channels!r}")
+    n = mesh.n_vertices
+    known = check_known(known, n)
+    unknown = ~known
+    start = time.perf_counter()
+    stages: dict[str, float] = {}
+    V = np.asarray(mesh.vertices, dtype=np.float64)
+    Y = np.where(known[:, None], V, 0.0)  # the unknown rows are never read: zeros here
+    if not np.all(np.isfinite(Y)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(Y), axis=1))[0])
+        raise ParameterError(f"known vertex {bad} has a non-finite position; mark it unknown or fix the mesh")
+    report = InpaintReport(method, n, int(unknown.sum()), int(known.sum()))
+    code = None
+    estimate = Y.copy()
+    if unknown.any():
+        if method in ("sparse", "sparse_smooth"):
+            fit, code, m = _sparse(mesh, known, Y, dictionary=dictionary, dictionary_params=dictionary_params or {},
+                                   solver=solver, solver_params=solver_params or {}, channels=channels,
+                                   cache=cache, stages=stages)
+            report.dictionary, report.solver, report.n_atoms = dictionary, solver, m
+            report.n_selected = int(np.asarray(code.support).size)
+            if method == "sparse_smooth":
+                t = time.perf_counter()
+                residual = np.where(known[:, None], Y - fit, 0.0)
+                fit = fit + baselines.thin_plate_interpolation(mesh.faces, n, known, residual)
+                stages["smoothing"] = time.perf_counter() - t
+            estimate[unknown] = fit[unknown]
+        else:
+            t = time.perf_counter()
+            if method == "lsm":
+                full = baselines.least_squares_mesh(mesh.faces, n, known, Y, weight=lsm_weight)
+            elif method == "harmonic":
+                full = baselines.harmonic_interpolation(mesh.faces, n, known, Y)
+            else:
+                full = baselines.thin_plate_interpolation(mesh.faces, n, known, Y)
+            estimate[unknown] = full[unknown]
+            stages["solve"] = time.perf_counter() - t
+    report.seconds = time.perf_counter() - start
+    report.seconds_by_stage = stages
+    if truth is not None:
+        truth = np.asarray(truth, dtype=np.float64)
+        if truth.shape != (n, 3):
+            raise ParameterError(f"truth must have shape (n, 3) = ({n}, 3), got {truth.shape}")
+        report.rmse, report.max_error = rmse_unknown(truth, estimate, unknown)
+        report.rmse_per_coordinate = report.rmse / np.sqrt(3.0)
+    return InpaintResult(mesh, known, estimate, report, code)

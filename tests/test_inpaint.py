@@ -1,0 +1,95 @@
+"""Surface inpainting (chapter 4): exact sparse recovery, baselines, masks, the unknown rows never read."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from specframe import Mesh, Shape, shapes
+from specframe.errors import ParameterError
+from specframe.tasks.inpaint import METHODS, inpaint, rmse_unknown
+from specframe.tasks.regions import random_unknown
+
+
+@pytest.fixture(scope="module")
+def bumpy() -> Mesh:
+    return shapes.bumpy_sphere(3)
+
+
+def _sparse_shape(mesh: Mesh, k: int, atoms: list[int], seed: int = 0) -> np.ndarray:
+    """Coordinates that are exactly sparse in the first ``k`` graph-Laplacian eigenvectors."""
+    basis = Shape(Mesh(np.zeros((mesh.n_vertices, 3)), mesh.faces), cache=False).eigenbasis(k, "graph")
+    coef = np.random.default_rng(seed).standard_normal((len(atoms), 3))
+    return basis.vectors[:, atoms] @ coef
+
+
+def test_exact_recovery_of_a_sparse_shape_from_half_of_its_vertices(bumpy):
+    n = bumpy.n_vertices
+    k = int(round(0.3 * n))
+    truth = _sparse_shape(bumpy, k, [0, 3, 7, 12, 25, 40, 77, 101])
+    unknown = random_unknown(n, 0.5, seed=1)
+    damaged = truth.copy()
+    damaged[unknown] = 1e6  # the unknown inputs must not matter
+    mesh = Mesh(damaged, bumpy.faces)
+    result = inpaint(mesh, ~unknown, solver="omp", solver_params={}, truth=truth)
+    assert result.report.rmse < 1e-8
+    assert result.report.n_atoms == k
+    result = inpaint(mesh, ~unknown, truth=truth, solver="l1", solver_params={"alpha": 1e-6, "tol": 1e-10})
+    assert result.report.rmse < 1e-3 * np.abs(truth).max()
+
+
+def test_recovery_error_decreases_as_more_vertices_are_known(bumpy):
+    errors = [inpaint(bumpy, ~random_unknown(bumpy.n_vertices, r, seed=0), truth=bumpy.vertices).report.rmse
+              for r in (0.6, 0.4, 0.2, 0.05)]
+    for a, b in zip(errors, errors[1:]):
+        assert b < a * 1.05, errors
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_ignores_the_unknown_positions(bumpy, method):
+    unknown = random_unknown(bumpy.n_vertices, 0.3, seed=2)
+    a = bumpy.vertices.copy()
+    b = bumpy.vertices.copy()
+    b[unknown] = np.random.default_rng(0).normal(size=(int(unknown.sum()), 3)) * 50
+    ra = inpaint(Mesh(a, bumpy.faces), ~unknown, method=method, cache=False)
+    rb = inpaint(Mesh(b, bumpy.faces), ~unknown, method=method, cache=False)
+    np.testing.assert_allclose(ra.vertices, rb.vertices, atol=1e-9)
+    np.testing.assert_array_equal(ra.vertices[~unknown], bumpy.vertices[~unknown])
+    rmse, _ = rmse_unknown(bumpy.vertices, ra.vertices, unknown)
+    assert rmse < 0.05
+
+
+def test_everything_known_is_the_identity_and_nothing_known_is_an_error(bumpy):
+    n = bumpy.n_vertices
+    same = inpaint(bumpy, np.ones(n, dtype=bool), truth=bumpy.vertices)
+    np.testing.assert_array_equal(same.vertices, bumpy.vertices)
+    assert same.report.n_unknown == 0 and same.report.rmse == 0.0
+    with pytest.raises(ParameterError, match="no vertex is known"):
+        inpaint(bumpy, np.zeros(n, dtype=bool))
+
+
+def test_bad_requests_are_clear(bumpy):
+    n = bumpy.n_vertices
+    known = ~random_unknown(n, 0.2, seed=0)
+    with pytest.raises(ParameterError, match="did you mean 'lsm'"):
+        inpaint(bumpy, known, method="lsn")
+    with pytest.raises(ParameterError, match="positions"):
+        inpaint(bumpy, known, dictionary_params={"laplacian": "cotangent"})
+    with pytest.raises(ParameterError, match="shape"):
+        inpaint(bumpy, known[:-1])
+    with pytest.raises(ParameterError, match="one support"):
+        inpaint(bumpy, known, solver="omp", channels="joint")
+
+
+def test_joint_channels_use_one_support(bumpy):
+    known = ~random_unknown(bumpy.n_vertices, 0.2, seed=3)
+    joint = inpaint(bumpy, known, channels="joint", truth=bumpy.vertices)
+    coefs = joint.code.coefficients
+    assert np.all((np.abs(coefs) > 0).sum(axis=1) == 3)  # a selected atom is used by x, y and z
+
+
+def test_sparse_smooth_is_at_least_as_good_as_plain_sparse_on_random_vertices(bumpy):
+    known = ~random_unknown(bumpy.n_vertices, 0.2, seed=4)
+    plain = inpaint(bumpy, known, truth=bumpy.vertices).report.rmse
+    smooth = inpaint(bumpy, known, method="sparse_smooth", truth=bumpy.vertices).report.rmse
+    assert smooth < plain

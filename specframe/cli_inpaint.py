@@ -39,13 +39,14 @@ no self-intersection; a hole that fails is reported with its size and place and 
 
 
 def _add_pipeline_options(p: argparse.ArgumentParser) -> None:
-    from .tasks.inpaint import DEFAULT_FRACTION, METHODS
+    from .tasks.inpaint import DEFAULT_FRACTION, DEFAULT_MAX_EIGENVECTORS, METHODS
 
     p.add_argument("--method", default="sparse", choices=METHODS, help="inpainting method (default sparse)")
     p.add_argument("--dictionary", default="mhb", help="dictionary of the sparse methods (default mhb)")
     p.add_argument("--solver", default="l1", help="solver of the sparse methods (default l1)")
     p.add_argument("--fraction", type=float, default=None,
-                   help=f"MHB size as a fraction of the vertices (default {DEFAULT_FRACTION})")
+                   help=f"MHB size as a fraction of the vertices (default {DEFAULT_FRACTION}, at most "
+                        f"{DEFAULT_MAX_EIGENVECTORS} eigenvectors)")
     p.add_argument("--channels", default="separate", choices=["separate", "joint"],
                    help="code x, y, z each on its own or with one shared support")
     p.add_argument("--dictionary-param", action="append", metavar="KEY=VALUE", help="a dictionary parameter")

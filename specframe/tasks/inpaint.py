@@ -5,7 +5,7 @@ bool mask, True = the position is trusted) by one of:
 
 * ``"sparse"`` — the method of the dissertation (section 4.4.2): the coefficients of the whole shape
   in a dictionary built from the **connectivity** (default ``mhb``, the first ``fraction`` = 30 % of
-  the graph Laplacian's eigenvectors, section 4.4.4: "20 % to 50 %") are estimated from the known rows
+  the graph Laplacian's eigenvectors, at most 2000 unless sized, section 4.4.4: "20 % to 50 %") are estimated from the known rows
   only by a solver (default ``l1``: the penalized form of eq. 4.4.5 with the scaled-lasso default for
   λ, or ``mode="constrained"`` for eq. 4.4.4; or any registered solver — ``omp``, ``somp``, …), and
   the unknown vertices get ``Φ α̂`` (eq. 4.4.3);
@@ -38,8 +38,11 @@ from ..mesh import Mesh
 
 #: The inpainting methods, by name.
 METHODS = ("sparse", "sparse_smooth", "lsm", "harmonic", "thin_plate")
-#: Default size of the MHB dictionary as a fraction of the vertices (the method: 20–50 %).
+#: Default size of the MHB dictionary as a fraction of the vertices (the method: 20–50 %) ...
 DEFAULT_FRACTION = 0.3
+#: ... and at most this many eigenvectors unless a size is given (the method used 1000–4000: an
+#: ``n × k`` basis of a 35k-vertex scan at 30 % would be 2.8 GB).
+DEFAULT_MAX_EIGENVECTORS = 2000
 #: Constraint weight of the least-squares-meshes baseline.
 LSM_WEIGHT = 1000.0
 
@@ -142,7 +145,7 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
 
     params = dict(dictionary_params)
     if dictionary in ("mhb", "sgw_mhb") and not {"fraction", "n_eigenvectors"} & set(params):
-        params["fraction"] = DEFAULT_FRACTION
+        params["n_eigenvectors"] = max(1, min(DEFAULT_MAX_EIGENVECTORS, int(round(DEFAULT_FRACTION * mesh.n_vertices))))
     dic = registry.create("dictionary", dictionary, **params)
     if not dic.get_tags().get("connectivity_only", False):
         raise ParameterError(f"dictionary {dictionary!r} with {params} depends on the vertex positions, but the "

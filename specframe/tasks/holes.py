@@ -87,7 +87,8 @@ ANGLE_QUANTUM = 1e-7
 #: Liepa's density factor: a triangle is split when its centroid is farther than σ/density from a corner.
 DEFAULT_DENSITY = math.sqrt(2.0)
 METHODS = ("liepa", "cgal")
-CGAL_MISSING = "method='cgal' needs the CGAL Python bindings: pip install cgal"
+CGAL_MISSING = ("method='cgal' needs the CGAL Python bindings: pip install cgal (or pip install \"specframe[cgal]\"); "
+                "method='liepa' needs nothing more")
 
 
 class HoleFillingError(ComputationError):

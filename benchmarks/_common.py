@@ -24,3 +24,32 @@ def cpu_model() -> str:
         if line.strip().startswith("Model name:"):
             return line.split(":", 1)[1].strip()
     return platform.processor() or "unknown CPU"
+
+
+def write_section(doc_path, section_title: str, text: str) -> None:
+    """Put ``text`` into the Markdown file ``doc_path`` as the section ``section_title`` (one write).
+
+    ``section_title`` is the whole heading line (e.g. ``"## Compression"``); ``text`` is the section,
+    with or without that heading (it is added when missing). A section already there — from its heading
+    line to the next ``## `` heading or the end of the file — is replaced in place; otherwise the
+    section is appended at the end. Other sections are kept as they are.
+    """
+    path = Path(doc_path)
+    title = section_title.strip()
+    body = text.strip("\n")
+    if not body.startswith(title):
+        body = f"{title}\n\n{body}"
+    body += "\n"
+    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    lines = old.splitlines(keepends=True)
+    start = next((i for i, line in enumerate(lines) if line.rstrip("\r\n").rstrip() == title), None)
+    if start is None:
+        head = old.rstrip("\n")
+        new = (head + "\n\n" if head else "") + body
+    else:
+        end = next((j for j in range(start + 1, len(lines)) if lines[j].startswith("## ")), len(lines))
+        head = "".join(lines[:start]).rstrip("\n")
+        rest = "".join(lines[end:]).lstrip("\n")
+        new = (head + "\n\n" if head else "") + body + ("\n" + rest if rest else "")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(new, encoding="utf-8")

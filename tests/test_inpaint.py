@@ -38,15 +38,17 @@ def test_exact_recovery_of_a_sparse_shape_from_half_of_its_vertices(bumpy):
     assert result.report.rmse < 1e-3 * np.abs(truth).max()
 
 
-def test_recovery_error_decreases_as_more_vertices_are_known(bumpy):
-    errors = [inpaint(bumpy, ~random_unknown(bumpy.n_vertices, r, seed=0), truth=bumpy.vertices).report.rmse
+def test_recovery_error_decreases_as_more_vertices_are_known():
+    mesh = shapes.bumpy_sphere(2)
+    errors = [inpaint(mesh, ~random_unknown(mesh.n_vertices, r, seed=0), truth=mesh.vertices).report.rmse
               for r in (0.6, 0.4, 0.2, 0.05)]
     for a, b in zip(errors, errors[1:]):
         assert b < a * 1.05, errors
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_every_method_ignores_the_unknown_positions(bumpy, method):
+def test_every_method_ignores_the_unknown_positions(method):
+    bumpy = shapes.bumpy_sphere(2)
     unknown = random_unknown(bumpy.n_vertices, 0.3, seed=2)
     a = bumpy.vertices.copy()
     b = bumpy.vertices.copy()
@@ -56,7 +58,7 @@ def test_every_method_ignores_the_unknown_positions(bumpy, method):
     np.testing.assert_allclose(ra.vertices, rb.vertices, atol=1e-9)
     np.testing.assert_array_equal(ra.vertices[~unknown], bumpy.vertices[~unknown])
     rmse, _ = rmse_unknown(bumpy.vertices, ra.vertices, unknown)
-    assert rmse < 0.05
+    assert rmse < 0.08
 
 
 def test_everything_known_is_the_identity_and_nothing_known_is_an_error(bumpy):

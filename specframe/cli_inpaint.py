@@ -117,32 +117,27 @@ def cmd_repair(args):
 
 def cmd_fill_holes(args):
     from .cli import Output, load_mesh
-    from .tasks.holes import fill_holes
-    from .tasks.inpaint import inpaint
+    from .tasks.inpaint import fill_and_inpaint
 
     mesh = load_mesh(args.mesh, args.merge_vertices)
-    method = args.method
-    filled = fill_holes(mesh, method="cgal" if method == "cgal" else "liepa", max_edges=args.max_hole_edges,
-                        keep_longest=args.keep_longest, fair=method == "cgal")
-    out_mesh = filled.mesh
-    data = {"mesh": mesh.source, "method": method, **filled.to_dict()}
-    if method != "cgal" and filled.new_vertices.any():
-        kwargs = _pipeline_kwargs(args)
-        kwargs["method"] = "thin_plate" if method == "thin_plate" else kwargs["method"]
-        result = inpaint(out_mesh, ~filled.new_vertices, **kwargs)
-        out_mesh = result.result_mesh
-        data["estimate"] = result.report.to_dict()
-    path = out_mesh.save(args.output)
-    data["output"] = str(path)
-    lines = [f"wrote {path}", filled.summary()]
+    kwargs = _pipeline_kwargs(args)
+    method = kwargs.pop("method")
+    result = fill_and_inpaint(mesh, method=method, max_edges=args.max_hole_edges, keep_longest=args.keep_longest,
+                              **kwargs)
+    path = result.mesh.save(args.output)
+    data = {"mesh": mesh.source, "method": method, "output": str(path), **result.to_dict()}
+    lines = [f"wrote {path}", result.fill.summary()]
+    if args.report and result.estimate is not None:
+        lines.append(str(result.estimate))
     if args.render:
         from .render import render_mesh
 
-        out = render_mesh(args.render, out_mesh.vertices, out_mesh.faces, filled.new_vertices.astype(float),
-                          title=f"{len(filled.filled)} holes filled ({method})")
+        out = render_mesh(args.render, result.mesh.vertices, result.mesh.faces,
+                          result.fill.new_vertices.astype(float),
+                          title=f"{len(result.fill.filled)} holes filled ({method})")
         data["render"] = str(out)
         lines.append(f"wrote {out}")
-    return Output(data, "\n".join(lines), exit_code=0)
+    return Output(data, "\n".join(lines))
 
 
 def add_parsers(sub, common: argparse.ArgumentParser, fmt) -> None:

@@ -95,3 +95,20 @@ def test_sparse_smooth_is_at_least_as_good_as_plain_sparse_on_random_vertices(bu
     plain = inpaint(bumpy, known, truth=bumpy.vertices).report.rmse
     smooth = inpaint(bumpy, known, method="sparse_smooth", truth=bumpy.vertices).report.rmse
     assert smooth < plain
+
+
+def test_fill_and_inpaint_closes_a_hole_and_estimates_the_inserted_vertices():
+    from specframe.tasks.inpaint import fill_and_inpaint
+
+    sphere = shapes.icosphere(3)
+    keep = np.linalg.norm(sphere.vertices[sphere.faces].mean(axis=1) - sphere.vertices[0], axis=1) > 0.35
+    holed = Mesh(sphere.vertices, sphere.faces[keep])
+    for method in ("sparse", "thin_plate"):
+        out = fill_and_inpaint(holed, method=method)
+        assert out.mesh.is_closed and len(out.fill.filled) == 1 and not out.fill.failed
+        new = out.fill.new_vertices
+        assert new.any() and out.estimate.n_unknown == int(new.sum())
+        np.testing.assert_array_equal(out.mesh.vertices[~new], holed.vertices)
+        assert np.abs(np.linalg.norm(out.mesh.vertices[new], axis=1) - 1).max() < 0.2
+    with pytest.raises(ParameterError, match="hole-filling method"):
+        fill_and_inpaint(holed, method="poisson")

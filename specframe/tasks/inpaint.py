@@ -260,3 +260,42 @@ def inpaint(mesh: Mesh, known, *, method: str = "sparse", dictionary: str = "mhb
         report.rmse, report.max_error = rmse_unknown(truth, estimate, unknown)
         report.rmse_per_coordinate = report.rmse / np.sqrt(3.0)
     return InpaintResult(mesh, known, estimate, report, code)
+
+
+@dataclass
+class FilledMesh:
+    """Holes filled and their inserted vertices estimated: ``mesh`` (original vertices first, then the
+    inserted ones), ``fill`` (the :class:`~specframe.tasks.holes.FillResult`: holes filled, left open,
+    failed, checks) and ``estimate`` (the :class:`InpaintReport` of the inserted vertices, or None)."""
+
+    mesh: Mesh
+    fill: Any
+    estimate: InpaintReport | None
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dict(self.fill.to_dict())
+        if self.estimate is not None:
+            out["estimate"] = self.estimate.to_dict()
+        return out
+
+
+def fill_and_inpaint(mesh: Mesh, *, method: str = "sparse", max_edges: int | None = None,
+                     keep_longest: bool = False, **inpaint_options) -> FilledMesh:
+    """Algorithm 2 of the method: find the holes, triangulate and refine them (Liepa), then estimate
+    the inserted vertices by ``inpaint`` with every original vertex known.
+
+    ``method``: ``"sparse"`` (default), ``"sparse_smooth"``, ``"thin_plate"``, ``"lsm"``,
+    ``"harmonic"`` (the estimate of the inserted vertices), or ``"cgal"`` (CGAL's
+    ``triangulate_refine_and_fair_hole``, which places them itself). ``inpaint_options`` go to
+    :func:`inpaint` (dictionary, solver, ...).
+    """
+    from .holes import fill_holes
+
+    if method != "cgal" and method not in METHODS:
+        raise ParameterError(f"unknown hole-filling method {method!r}; choose cgal or one of {', '.join(METHODS)}")
+    filled = fill_holes(mesh, method="cgal" if method == "cgal" else "liepa", max_edges=max_edges,
+                        keep_longest=keep_longest, fair=method == "cgal")
+    if method == "cgal" or not filled.new_vertices.any():
+        return FilledMesh(filled.mesh, filled, None)
+    result = inpaint(filled.mesh, ~filled.new_vertices, method=method, **inpaint_options)
+    return FilledMesh(result.result_mesh, filled, result.report)

@@ -160,16 +160,21 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
             raise ParameterError(f"channels='joint' needs a solver with one support for x, y, z; {solver!r} codes "
                                  "each channel on its own (use somp, smp, sormp, or l1)")
     sol = registry.create("solver", solver, **sparams)
-    t0 = time.perf_counter()
-    shape = Shape(Mesh(np.zeros((mesh.n_vertices, 3)), mesh.faces), cache=cache)
-    atoms = dic.build(shape)
-    stages["decomposition"] = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    rows = np.flatnonzero(known)
-    code = sol.solve(atoms, Y, rows=rows)
-    cols = atoms.atoms(code.support) if hasattr(atoms, "atoms") else np.asarray(atoms)[:, code.support]
-    estimate = cols @ code.coefficients
-    stages["solve"] = time.perf_counter() - t1
+    from ..kernels import single_thread_blas
+
+    # One BLAS thread: the solvers' many (n × k)-by-(k × 3) products are memory bound, and OpenBLAS's
+    # threads made them 10-25× slower on a busy 2-core machine (l1 on the cow: 81 s against 3-6 s).
+    with single_thread_blas():
+        t0 = time.perf_counter()
+        shape = Shape(Mesh(np.zeros((mesh.n_vertices, 3)), mesh.faces), cache=cache)
+        atoms = dic.build(shape)
+        stages["decomposition"] = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        rows = np.flatnonzero(known)
+        code = sol.solve(atoms, Y, rows=rows)
+        cols = atoms.atoms(code.support) if hasattr(atoms, "atoms") else np.asarray(atoms)[:, code.support]
+        estimate = cols @ code.coefficients
+        stages["solve"] = time.perf_counter() - t1
     return estimate, code, int(atoms.shape[1])
 
 

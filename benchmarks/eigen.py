@@ -39,8 +39,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-MESHES = ROOT.parent / "shared" / "meshes"
+from _common import MESHES, ROOT, cpu_model  # noqa: E402  (run as python benchmarks/eigen.py)
 SECTION = "## Eigenbases"
 INTRO = (
     "# Benchmarks\n\n"
@@ -190,17 +189,6 @@ def run_child(mesh: str, laplacian: str, k: int, solver: str) -> dict:
     if out.returncode != 0:
         return {"error": (out.stderr.strip().splitlines() or ["failed"])[-1]}
     return json.loads(out.stdout.strip().splitlines()[-1])
-
-
-def cpu_model() -> str:
-    try:
-        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-    except OSError:
-        text = ""
-    for line in text.splitlines():
-        if line.strip().startswith("Model name:"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown CPU"
 
 
 def fmt_s(x: float) -> str:

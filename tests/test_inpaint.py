@@ -112,3 +112,19 @@ def test_fill_and_inpaint_closes_a_hole_and_estimates_the_inserted_vertices():
         assert np.abs(np.linalg.norm(out.mesh.vertices[new], axis=1) - 1).max() < 0.2
     with pytest.raises(ParameterError, match="hole-filling method"):
         fill_and_inpaint(holed, method="poisson")
+
+
+def test_vertices_no_face_uses_take_no_atom_and_cannot_be_unknown():
+    base = shapes.bumpy_sphere(2)
+    extra = np.array([[9.0, 9.0, 9.0], [8.0, 8.0, 8.0]])
+    mesh = Mesh(np.vstack([base.vertices, extra]), base.faces)
+    unknown = np.zeros(mesh.n_vertices, dtype=bool)
+    unknown[:base.n_vertices] = random_unknown(base.n_vertices, 0.2, seed=5)
+    with_isolated = inpaint(mesh, ~unknown, solver="omp", truth=mesh.vertices)
+    alone = inpaint(base, ~unknown[:base.n_vertices], solver="omp", truth=base.vertices)
+    np.testing.assert_allclose(with_isolated.vertices[:base.n_vertices], alone.vertices, atol=1e-9)
+    np.testing.assert_array_equal(with_isolated.vertices[-2:], extra)
+    assert with_isolated.report.n_atoms == alone.report.n_atoms
+    unknown[-1] = True
+    with pytest.raises(ParameterError, match="used by no face"):
+        inpaint(mesh, ~unknown)

@@ -145,7 +145,8 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
 
     params = dict(dictionary_params)
     if dictionary in ("mhb", "sgw_mhb") and not {"fraction", "n_eigenvectors"} & set(params):
-        params["n_eigenvectors"] = max(1, min(DEFAULT_MAX_EIGENVECTORS, int(round(DEFAULT_FRACTION * mesh.n_vertices))))
+        n_used = int(np.unique(np.asarray(mesh.faces)).size)
+        params["n_eigenvectors"] = max(1, min(DEFAULT_MAX_EIGENVECTORS, int(round(DEFAULT_FRACTION * n_used))))
     dic = registry.create("dictionary", dictionary, **params)
     if not dic.get_tags().get("connectivity_only", False):
         raise ParameterError(f"dictionary {dictionary!r} with {params} depends on the vertex positions, but the "
@@ -164,16 +165,27 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
 
     # One BLAS thread: the solvers' many (n × k)-by-(k × 3) products are memory bound, and OpenBLAS's
     # threads made them 10-25× slower on a busy 2-core machine (l1 on the cow: 81 s against 3-6 s).
+    # Vertices no face uses carry no connectivity: each would be a zero eigenvalue of the graph
+    # Laplacian taking an atom of the dictionary. The dictionary lives on the used vertices only.
+    used = np.zeros(mesh.n_vertices, dtype=bool)
+    used[np.asarray(mesh.faces).ravel()] = True
+    if np.any(~used & ~known):
+        bad = int(np.flatnonzero(~used & ~known)[0])
+        raise ParameterError(f"unknown vertex {bad} is used by no face: nothing connects it to the known vertices; "
+                             "mark it known or remove the vertices no face uses")
+    index = np.cumsum(used) - 1
+    faces = index[np.asarray(mesh.faces)]
     with single_thread_blas():
         t0 = time.perf_counter()
-        shape = Shape(Mesh(np.zeros((mesh.n_vertices, 3)), mesh.faces), cache=cache)
+        shape = Shape(Mesh(np.zeros((int(used.sum()), 3)), faces), cache=cache)
         atoms = dic.build(shape)
         stages["decomposition"] = time.perf_counter() - t0
         t1 = time.perf_counter()
-        rows = np.flatnonzero(known)
-        code = sol.solve(atoms, Y, rows=rows)
+        rows = np.flatnonzero(known[used])
+        code = sol.solve(atoms, Y[used], rows=rows)
         cols = atoms.atoms(code.support) if hasattr(atoms, "atoms") else np.asarray(atoms)[:, code.support]
-        estimate = cols @ code.coefficients
+        estimate = Y.copy()
+        estimate[used] = cols @ code.coefficients
         stages["solve"] = time.perf_counter() - t1
     return estimate, code, int(atoms.shape[1])
 

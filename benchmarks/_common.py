@@ -53,3 +53,16 @@ def write_section(doc_path, section_title: str, text: str) -> None:
         new = (head + "\n\n" if head else "") + body + ("\n" + rest if rest else "")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(new, encoding="utf-8")
+
+
+def publish_section(markdown, section_title: str, text: str, log=print) -> None:
+    """Print the Markdown ``text`` and, when ``markdown`` (a path, relative to the working directory)
+    is given, write it as the section ``section_title`` of that file."""
+    log("\n" + "=" * 100 + "\nMarkdown section:\n")
+    log(text)
+    if markdown:
+        path = Path(markdown)
+        if not path.is_absolute():
+            path = Path.cwd() / path
+        write_section(path, section_title, text)
+        log(f"wrote the section {section_title!r} of {path}")

@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import MESHES, ROOT, cpu_model, write_section  # noqa: E402  (benchmarks run as scripts)
+from _common import MESHES, ROOT, cpu_model, publish_section  # noqa: E402  (benchmarks run as scripts)
 
 SECTION = "## Compression"
 IMG = ROOT / "docs" / "img" / "compression"
@@ -618,14 +618,7 @@ def main(argv=None) -> int:
         "per vertex of the files (`report.bpv`, `report.geometry_bpv`). Every run uses `hausdorff=False`."
     )
     text = "\n\n".join(s for s in [SECTION, head, md1, md2, md3] if s).rstrip() + "\n"
-    print("\n" + "=" * 100 + "\nMarkdown section:\n")
-    print(text, flush=True)
-    if args.markdown:
-        path = Path(args.markdown)
-        if not path.is_absolute():
-            path = Path.cwd() / path
-        write_section(path, SECTION, text)
-        print(f"wrote the section {SECTION!r} of {path}", flush=True)
+    publish_section(args.markdown, SECTION, text, log=lambda m: print(m, flush=True))
     print(f"done in {minutes:.1f} min", flush=True)
     return 0
 

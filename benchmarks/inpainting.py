@@ -62,8 +62,7 @@ from types import SimpleNamespace
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common  # noqa: E402  (benchmarks run as scripts)
-from _common import MESHES, ROOT, cpu_model  # noqa: E402
+from _common import MESHES, ROOT, cpu_model, publish_section  # noqa: E402  (benchmarks run as scripts)
 
 SECTION = "## Inpainting"
 IMG = ROOT / "docs" / "img" / "inpainting"
@@ -1033,36 +1032,9 @@ def main(argv=None) -> int:
     )
     summary = ["### Summary", ""] + [f"* {line}" for line in notes1 + notes3 + notes4] + [""]
     text = "\n\n".join(s.strip("\n") for s in [SECTION, head, md1, md2, md3, md4, "\n".join(summary)] if s).rstrip() + "\n"
-    print("\n" + "=" * 100 + "\nMarkdown section:\n")
-    print(text, flush=True)
-    if args.markdown:
-        path = Path(args.markdown)
-        if not path.is_absolute():
-            path = Path.cwd() / path
-        write_section = getattr(_common, "write_section", None) or _write_section
-        write_section(path, SECTION, text)
-        log(f"wrote the section {SECTION!r} of {path}")
+    publish_section(args.markdown, SECTION, text, log=lambda m: print(m, flush=True))
     log(f"done in {minutes:.1f} min")
     return 0
-
-
-def _write_section(doc_path, section_title: str, text: str) -> None:
-    """Fallback when ``_common.write_section`` is absent: replace or append the section."""
-    path = Path(doc_path)
-    title = section_title.strip()
-    body = text.strip("\n")
-    if not body.startswith(title):
-        body = f"{title}\n\n{body}"
-    old = path.read_text(encoding="utf-8") if path.exists() else ""
-    lines = old.splitlines(keepends=True)
-    start = next((i for i, line in enumerate(lines) if line.rstrip() == title), None)
-    if start is None:
-        new = (old.rstrip("\n") + "\n\n" if old.strip() else "") + body + "\n"
-    else:
-        end = next((j for j in range(start + 1, len(lines)) if lines[j].startswith("## ")), len(lines))
-        rest = "".join(lines[end:]).lstrip("\n")
-        new = "".join(lines[:start]).rstrip("\n") + ("\n\n" if start else "") + body + "\n" + ("\n" + rest if rest else "")
-    path.write_text(new, encoding="utf-8")
 
 
 if __name__ == "__main__":

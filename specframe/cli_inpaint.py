@@ -38,6 +38,12 @@ triangulate_refine_and_fair_hole). Every filled hole is checked: no boundary edg
 no self-intersection; a hole that fails is reported with its size and place and left open."""
 
 
+def _add_mesh_io(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mesh", metavar="MESH")
+    p.add_argument("-o", "--output", required=True, help="mesh file to write")
+    p.add_argument("--merge-vertices", action="store_true", help="merge vertices at identical positions first")
+
+
 def _add_pipeline_options(p: argparse.ArgumentParser) -> None:
     from .tasks.inpaint import DEFAULT_FRACTION, DEFAULT_MAX_EIGENVECTORS, METHODS
 
@@ -146,33 +152,27 @@ def add_parsers(sub, common: argparse.ArgumentParser, fmt) -> None:
                        description="Estimate the positions of unknown vertices from the known ones (chapter 4): "
                                    "sparse recovery in a dictionary built from the connectivity, or a baseline.",
                        epilog=EPILOG_INPAINT)
-    p.add_argument("mesh", metavar="MESH")
-    p.add_argument("-o", "--output", required=True, help="mesh file to write")
+    _add_mesh_io(p)
     p.add_argument("--missing", type=float, help="ratio of vertices picked at random as unknown, e.g. 0.2")
     p.add_argument("--seed", type=int, default=0, help="seed of the random choice (default 0)")
     p.add_argument("--unknown", metavar="FILE", help="text file of vertex ids to treat as unknown")
-    p.add_argument("--merge-vertices", action="store_true", help="merge vertices at identical positions first")
     _add_pipeline_options(p)
     p.set_defaults(handler=cmd_inpaint)
 
     p = sub.add_parser("repair", parents=[common], formatter_class=fmt, help="replace a damaged region",
                        description="Replace the positions of a region (ids, a file, a ball) by their estimate "
                                    "from the rest of the shape.", epilog=EPILOG_REPAIR)
-    p.add_argument("mesh", metavar="MESH")
+    _add_mesh_io(p)
     p.add_argument("--region", required=True, help="the region to replace (see below)")
-    p.add_argument("-o", "--output", required=True, help="mesh file to write")
-    p.add_argument("--merge-vertices", action="store_true", help="merge vertices at identical positions first")
     _add_pipeline_options(p)
     p.set_defaults(handler=cmd_repair)
 
     p = sub.add_parser("fill-holes", parents=[common], formatter_class=fmt, help="fill the holes of a mesh",
                        description="Detect holes (boundary loops), triangulate and refine them, and estimate the "
                                    "inserted vertices.", epilog=EPILOG_HOLES)
-    p.add_argument("mesh", metavar="MESH")
-    p.add_argument("-o", "--output", required=True, help="mesh file to write")
+    _add_mesh_io(p)
     p.add_argument("--max-hole-edges", type=int, default=None, help="leave loops with more edges open")
     p.add_argument("--keep-longest", action="store_true", help="leave the longest loop open (an intended boundary)")
-    p.add_argument("--merge-vertices", action="store_true", help="merge vertices at identical positions first")
     _add_pipeline_options(p)
     p.set_defaults(handler=cmd_fill_holes, method="sparse")
     for action in p._actions:  # fill-holes has its own method choices

@@ -207,7 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="specframe", formatter_class=fmt, parents=[common],
         description="Spectral shape analysis of triangle meshes.",
         epilog="examples:\n  specframe info gen:torus\n  specframe spectrum mesh.obj -k 100 -o spectrum.png\n"
-               "  specframe compress cow.obj -o cow.sfc --ratio 0.2 --report\n  specframe plugins\n\ngenerated shapes:\n" + describe_generators(),
+               "  specframe compress cow.obj -o cow.sfc --ratio 0.2 --report\n"
+               "  specframe compare examples/compression.toml\n  specframe plugins\n\ngenerated shapes:\n" + describe_generators(),
     )
     parser.add_argument("--version", action="version", version=f"specframe {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -250,10 +251,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=["info", "clear"])
     p.set_defaults(handler=cmd_cache)
 
-    from . import cli_inpaint, cli_tasks
+    from . import cli_inpaint, cli_studies, cli_tasks
 
     cli_tasks.add_parsers(sub, common, fmt)
     cli_inpaint.add_parsers(sub, common, fmt)
+    cli_studies.add_parsers(sub, common, fmt)
 
     from .registry import plugin_manager
 

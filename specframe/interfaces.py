@@ -1,7 +1,8 @@
 """The abstract plugin interfaces and their result types.
 
 Every method in specframe is a class deriving from one of :class:`Laplacian`, :class:`Dictionary`,
-:class:`Solver`, :class:`Signal`, :class:`Descriptor` or :class:`Matcher`. A plugin class declares
+:class:`Solver`, :class:`Signal`, :class:`Descriptor` or :class:`Matcher`; every task a study can
+run (compression, inpainting, a third party's) derives from :class:`Task`. A plugin class declares
 
 * ``name``: its registry name, lowercase ``[a-z][a-z0-9_]*``;
 * ``summary``: one line saying what it computes;
@@ -40,6 +41,7 @@ KINDS: dict[str, str] = {
     "signal": "specframe.signals",
     "descriptor": "specframe.descriptors",
     "matcher": "specframe.matchers",
+    "task": "specframe.tasks",
 }
 
 
@@ -338,6 +340,99 @@ class Matcher(Component):
         """Return vertex pairs between ``shape_a`` and ``shape_b``."""
 
 
+# --- Tasks (what a study runs per cell) ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A figure a study report draws for a task: ``y`` against ``x``, one line per pipeline, one
+    panel per mesh, mean ± std over repeats at each point.
+
+    ``x`` and ``y`` name a metric of the task or one of its parameters (a swept one, typically);
+    ``logx`` / ``logy`` choose log axes.
+    """
+
+    x: str
+    y: str
+    logx: bool = False
+    logy: bool = False
+    title: str = ""
+
+
+@dataclass
+class TaskResult:
+    """What one run of a task measured.
+
+    Attributes
+    ----------
+    metrics : dict[str, float]
+        The measured values, deterministic for a given input and seed (no timings here), named as
+        in the task's ``metrics``.
+    timings : dict[str, float]
+        Seconds: ``"seconds"`` (the whole run) and any stages.
+    info : dict
+        Anything else worth keeping, JSON-compatible (counts, notes, warnings).
+    """
+
+    metrics: dict[str, float]
+    timings: dict[str, float] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class Task(Component):
+    """One unit of a study: runs a method (a dictionary and a solver, or none) on one mesh.
+
+    The task's ``__init__`` parameters are what a study fixes or sweeps (``ratio`` for compression,
+    ``missing`` for inpainting); ``run`` gets the mesh, the pipeline and the cell's seed.
+
+    Class attributes
+    ----------------
+    metrics : tuple of str
+        Every metric ``run`` returns, in table order.
+    default_metrics : tuple of str
+        The ones a report shows unless the study names others (default: all).
+    lower_is_better : tuple of str
+        Metrics for which smaller is better (reports mark the best row).
+    curves : tuple of :class:`Curve`
+        The figures a report draws (besides time bars).
+
+    Tags: ``uses_pipeline`` (``run`` uses the dictionary and solver it is given).
+    """
+
+    kind = "task"
+    default_tags = {"deterministic": True, "uses_pipeline": True}
+    metrics: ClassVar[tuple[str, ...]] = ()
+    default_metrics: ClassVar[tuple[str, ...]] = ()
+    lower_is_better: ClassVar[tuple[str, ...]] = ()
+    curves: ClassVar[tuple[Curve, ...]] = ()
+
+    @abc.abstractmethod
+    def run(self, mesh: "Mesh", *, dictionary: str | None = None, solver: str | None = None,
+            dictionary_params: Mapping[str, Any] | None = None, solver_params: Mapping[str, Any] | None = None,
+            seed: int = 0) -> TaskResult:
+        """Run on ``mesh`` with the given pipeline (``None``: the task's defaults) and seed."""
+
+    def check_pipeline(self, *, dictionary: str | None = None, solver: str | None = None,
+                       dictionary_params: Mapping[str, Any] | None = None,
+                       solver_params: Mapping[str, Any] | None = None) -> None:
+        """Refuse a pipeline this task cannot run, before any work (a study calls it for every cell).
+
+        The default builds the named dictionary and solver with their parameters (unknown names or
+        parameters raise with the registry's suggestions); tasks add their own conditions.
+        """
+        from . import registry
+
+        if dictionary is not None:
+            registry.create("dictionary", dictionary, **dict(dictionary_params or {}))
+        if solver is not None:
+            registry.create("solver", solver, **dict(solver_params or {}))
+
+    @classmethod
+    def shown_metrics(cls) -> tuple[str, ...]:
+        """``default_metrics`` or, when empty, every metric."""
+        return tuple(cls.default_metrics) or tuple(cls.metrics)
+
+
 #: The base class of each kind.
 BASES: dict[str, type[Component]] = {
     "laplacian": Laplacian,
@@ -346,4 +441,5 @@ BASES: dict[str, type[Component]] = {
     "signal": Signal,
     "descriptor": Descriptor,
     "matcher": Matcher,
+    "task": Task,
 }

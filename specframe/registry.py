@@ -5,6 +5,7 @@ Kinds and their entry-point groups::
     laplacian   specframe.laplacians        dictionary  specframe.dictionaries
     solver      specframe.solvers           signal      specframe.signals
     descriptor  specframe.descriptors       matcher     specframe.matchers
+    task        specframe.tasks
 
 Cross-cutting hooks (:mod:`specframe.hookspecs`) come from the group ``specframe.hooks``.
 
@@ -21,7 +22,7 @@ Rules
 * ``SPECFRAME_BLOCK_PLUGINS`` (comma-separated) blocks plugins by ``name``, ``kind:name`` or
   distribution name, like pytest's ``-p no:NAME``; blocked entries take part in no clash.
 
-Public API: :func:`names`, :func:`get`, :func:`create`, :func:`register`, :func:`info`,
+Public API: :func:`names`, :func:`get`, :func:`create`, :func:`register`, :func:`info`, :func:`provenance`,
 :func:`refresh`, :func:`plugin_manager`.
 """
 
@@ -214,6 +215,15 @@ class Registry:
             )
         return cls(**params)
 
+    def provenance(self, name: str) -> str:
+        """Where plugin ``name`` comes from: ``"distribution version"``, or ``"(registered at run time)"``."""
+        if name in self._runtime:
+            return "(registered at run time)"
+        candidates = self._discover().get(name) or []
+        if len(candidates) != 1:
+            return "(unknown)"
+        return f"{candidates[0].distribution} {candidates[0].version}"
+
     def register(self, cls: type[Component], *, replace: bool = False) -> type[Component]:
         """Register a class at run time under ``cls.name`` (e.g. in a notebook or a test)."""
         self._validate_class(cls, cls.name)
@@ -309,6 +319,11 @@ def resolve(kind: str, spec: "str | Component", **params: Any) -> Component:
     if isinstance(spec, str):
         return create(kind, spec, **params)
     raise ParameterError(f"expected a {kind} name or a {base.__name__} instance, got {type(spec).__name__}")
+
+
+def provenance(kind: str, name: str) -> str:
+    """``"distribution version"`` of plugin ``name`` of ``kind`` (recorded with every study result)."""
+    return registry_for(kind).provenance(name)
 
 
 def register(kind: str, cls: type[Component], *, replace: bool = False) -> type[Component]:

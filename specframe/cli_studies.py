@@ -1,0 +1,136 @@
+"""``specframe compare`` (run a study) and ``specframe report`` (tables, plots, HTML from its records)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+EPILOG_COMPARE = """\
+examples:
+  specframe compare examples/compression.toml                 # run (or resume) and report
+  specframe compare examples/compression.toml --dry-run       # the expanded grid, nothing run
+  specframe compare study.toml --jobs 4 -o results/mine       # 4 local processes, own folder
+  specframe compare study.toml --executor dask --scheduler tcp://10.0.0.5:8786
+
+A study file names a task, meshes, pipelines, sweeps and repeats (docs/studies.md). Every finished
+cell is appended to OUTPUT/results.jsonl at once: after a crash or Ctrl-C, the same command skips the
+recorded cells and finishes the rest. A failing cell is recorded with its error; the others go on.
+"""
+
+EPILOG_REPORT = """\
+examples:
+  specframe report results/compression                # table.csv, table.md, *.png, report.html there
+  specframe report results/compression/results.jsonl -o /tmp/report
+"""
+
+
+def _output_dir(args, study) -> Path:
+    return Path(args.output or study.run.output or Path("results") / study.name)
+
+
+def _grid_text(study, cells, done: set[str]) -> str:
+    from .cli import table
+
+    rows = [(c.mesh.label, c.pipeline.name, ", ".join(f"{k}={v}" for k, v in c.point.items()) or "-", c.seed,
+             "recorded" if c.id in done else "to run", c.id) for c in cells]
+    dims = (f"{len(study.meshes)} mesh{'es' if len(study.meshes) != 1 else ''} × {len(study.pipelines)} "
+            f"pipeline{'s' if len(study.pipelines) != 1 else ''} × {len(study.points)} sweep "
+            f"point{'s' if len(study.points) != 1 else ''} × {len(study.seeds)} repeat{'s' if len(study.seeds) != 1 else ''}")
+    head = f"study {study.name!r} (task {study.task}): {len(cells)} cells = {dims}; " \
+           f"{len(done & {c.id for c in cells})} already recorded"
+    return head + "\n\n" + table(["mesh", "pipeline", "point", "seed", "status", "cell"], rows)
+
+
+def cmd_compare(args):
+    from .cli import Output
+    from .studies import ResultsStore, expand, load_study, run_study
+
+    study = load_study(args.study)
+    output = _output_dir(args, study)
+    executor = args.executor or study.run.executor
+    if args.dry_run:
+        cells = expand(study)
+        done = ResultsStore(output).finished(retry_failed=args.retry_failed)
+        data = {"study": study.name, "task": study.task, "cells": len(cells), "output": str(output),
+                "recorded": len(done & {c.id for c in cells}),
+                "grid": [{"cell": c.id, "mesh": c.mesh.label, "pipeline": c.pipeline.name, "point": dict(c.point),
+                          "seed": c.seed, "params": dict(c.params)} for c in cells]}
+        return Output(data, _grid_text(study, cells, done))
+    summary = run_study(study, output, executor=executor, jobs=args.jobs or study.run.jobs,
+                        scheduler=args.scheduler or study.run.scheduler,
+                        worker_cache=args.worker_cache or study.run.worker_cache, retry_failed=args.retry_failed,
+                        progress=not args.json)
+    data = summary.to_dict()
+    text = [summary.line()]
+    if summary.failures:
+        text.append("failed cells (their errors are in the records and the report):")
+        text += [f"  {f}" for f in summary.failures[:20]]
+    if not args.no_report:
+        files = _report(ResultsStore(output), output, study=study)
+        data["report"] = files.to_dict()
+        text.insert(0, files.text + "\n")
+        text.append(f"report: {files.html} (tables {files.markdown}, {files.csv}; "
+                    f"{len(files.figures)} figure{'s' if len(files.figures) != 1 else ''})")
+    return Output(data, "\n".join(text), exit_code=130 if summary.interrupted else 0)
+
+
+def _report(store, out_dir: Path, *, study=None):
+    """Write the report of ``store``'s records (only the study's current cells when ``study`` is given)."""
+    from .studies import expand
+    from .studies.presentation import report_settings
+    from .studies.report import write_report
+
+    records = store.records()
+    if study is not None:
+        ids = {c.id for c in expand(study)}
+        records = [r for r in records if r.get("cell") in ids]
+    settings = report_settings(records, metrics=study.metrics if study is not None else None)
+    return write_report(records, out_dir, **settings)
+
+
+def cmd_report(args):
+    from .cli import Output
+    from .errors import ParameterError
+    from .studies import ResultsStore
+
+    store = ResultsStore(args.results)
+    if not store.path.exists():
+        raise ParameterError(f"no results store at {store.path}; give the folder `specframe compare` wrote "
+                             "(e.g. results/compression) or its results.jsonl")
+    out_dir = Path(args.output) if args.output else store.path.parent
+    files = _report(store, out_dir)
+    return Output(files.to_dict(), files.text + f"\n\nreport: {files.html} (tables {files.markdown}, {files.csv}; "
+                                                f"{len(files.figures)} figures)")
+
+
+def add_parsers(sub, common: argparse.ArgumentParser, fmt) -> None:
+    """Register ``compare`` and ``report`` on the ``specframe`` sub-parsers."""
+    from .studies.config import EXECUTORS, WORKER_CACHES
+
+    p = sub.add_parser("compare", parents=[common], formatter_class=fmt,
+                       help="run a study: pipelines × meshes × sweeps from a TOML file, resumable",
+                       description="Run every cell of STUDY.toml (mesh × pipeline × sweep point × repeat) that "
+                                   "the results store does not hold yet, then write the report.",
+                       epilog=EPILOG_COMPARE)
+    p.add_argument("study", metavar="STUDY.toml", help="the study file")
+    p.add_argument("--dry-run", action="store_true", help="print the expanded grid and its size; run nothing")
+    p.add_argument("-o", "--output", metavar="DIR",
+                   help="the study's folder (default: run.output of the file, else results/<study name>)")
+    p.add_argument("--executor", choices=EXECUTORS, help="where cells run (default: run.executor, else processes)")
+    p.add_argument("--jobs", type=int, help="local processes (default: the available cores); for dask: at most "
+                                            "this many cells at once")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="the Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--worker-cache", choices=WORKER_CACHES,
+                   help="eigenbasis cache of the workers: shared (default), local (one per machine), off")
+    p.add_argument("--retry-failed", action="store_true", help="also rerun cells whose record is a failure")
+    p.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    p.set_defaults(handler=cmd_compare)
+
+    p = sub.add_parser("report", parents=[common], formatter_class=fmt,
+                       help="tables, plots and an HTML page from a study's records",
+                       description="Read RESULTS (a study folder or its results.jsonl) and write table.csv, "
+                                   "table.md, PNG figures and report.html (self-contained).",
+                       epilog=EPILOG_REPORT)
+    p.add_argument("results", metavar="RESULTS", help="a study folder or its results.jsonl")
+    p.add_argument("-o", "--output", metavar="DIR", help="where to write the report (default: next to RESULTS)")
+    p.set_defaults(handler=cmd_report)

@@ -1,0 +1,111 @@
+"""Where cells run: in this process, on local processes, or on a Dask cluster.
+
+Each executor is a :class:`concurrent.futures.Executor` (Dask's through
+``distributed.Client.get_executor``), so the runner has one code path for all three. Workers get
+plain data (:func:`specframe.studies.grid.payload`) and return plain data (a record).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from ..errors import ParameterError
+from .config import EXECUTORS
+
+
+class SerialExecutor(cf.Executor):
+    """Runs each call at ``submit``, in this process (for debugging, and for plugins registered at
+    run time, which other processes do not see)."""
+
+    def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> cf.Future:
+        future: cf.Future = cf.Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller through the future
+            if isinstance(exc, KeyboardInterrupt):
+                raise
+            future.set_exception(exc)
+        return future
+
+
+@dataclass
+class Workers:
+    """An executor, how many cells it runs at once, and how to describe and close it."""
+
+    executor: cf.Executor
+    slots: int
+    description: str
+    in_process: bool = False
+    client: Any = None
+
+    def close(self, *, cancel: bool = False) -> None:
+        self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
+        if self.client is not None:
+            self.client.close()
+
+
+def available_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _processes(jobs: int | None) -> Workers:
+    jobs = jobs or available_cores()
+    # spawn: a fresh interpreter per worker (no inherited threads or locks from this process).
+    context = multiprocessing.get_context("spawn")
+    return Workers(cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context), jobs,
+                   f"{jobs} local process{'es' if jobs != 1 else ''}")
+
+
+def _dask(scheduler: str | None, jobs: int | None) -> Workers:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ParameterError("the dask executor needs the dask and distributed packages: "
+                             "pip install 'specframe[dask]' (on the workers too)") from None
+    if not scheduler:
+        raise ParameterError("--executor dask needs --scheduler ADDRESS (e.g. tcp://10.0.0.5:8786): start a "
+                             "scheduler with `dask scheduler` and workers with `dask worker ADDRESS`")
+    try:
+        client = Client(scheduler, timeout="20s", set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise ParameterError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}; check the address and "
+                             "that `dask scheduler` is running there") from None
+    threads = sum(client.nthreads().values())
+    if threads == 0:
+        client.close()
+        raise ParameterError(f"the Dask scheduler at {scheduler!r} has no workers; start some with "
+                             f"`dask worker {scheduler}`")
+    missing = [w for w, ok in client.run(_has_specframe).items() if not ok]
+    if missing:
+        client.close()
+        raise ParameterError(f"specframe is not installed on the Dask worker(s) {', '.join(missing)}; install it "
+                             "(and the plugins the study uses) in every worker's environment")
+    slots = min(jobs, threads) if jobs else threads
+    workers = len(client.nthreads())
+    return Workers(client.get_executor(pure=False), slots,
+                   f"Dask at {scheduler} ({workers} worker{'s' if workers != 1 else ''}, {threads} threads)",
+                   client=client)
+
+
+def _has_specframe() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("specframe") is not None
+
+
+def start_workers(executor: str, *, jobs: int | None = None, scheduler: str | None = None) -> Workers:
+    """The :class:`Workers` of ``executor`` (``serial``, ``processes`` or ``dask``)."""
+    if executor == "serial":
+        return Workers(SerialExecutor(), 1, "this process", in_process=True)
+    if executor == "processes":
+        return _processes(jobs)
+    if executor == "dask":
+        return _dask(scheduler, jobs)
+    raise ParameterError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")

@@ -1,0 +1,86 @@
+"""The cells of a study: every (mesh, pipeline, sweep point, repeat), each with a stable id.
+
+A cell's id is a hash of everything that decides its result: the task, the mesh's identity (the
+SHA-256 of the file, or the generator spec), the pipeline (name, plugins and parameters at the
+sweep point), every task parameter (defaults filled in) and the seed. Editing a study therefore
+keeps the results of the cells it did not change, and a rerun only computes what is new.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .config import MeshRef, PipelineSpec, Study, digest
+
+RECORD_SCHEMA = 1
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One unit of work: run the task on ``mesh`` with ``pipeline`` and ``params`` at ``seed``."""
+
+    id: str
+    mesh: MeshRef
+    pipeline: PipelineSpec
+    point: Mapping[str, Any]
+    params: Mapping[str, Any]
+    repeat: int
+    seed: int
+
+    def describe(self) -> str:
+        point = ", ".join(f"{k}={v}" for k, v in self.point.items())
+        return f"{self.mesh.label} × {self.pipeline.name}" + (f" [{point}]" if point else "") + \
+               f" (repeat {self.repeat}, seed {self.seed})"
+
+
+def _task_defaults(task: str) -> dict[str, Any]:
+    import inspect
+
+    from .. import registry
+
+    defaults = registry.get("task", task).param_defaults()
+    return {k: v for k, v in defaults.items() if v is not inspect.Parameter.empty}
+
+
+def expand(study: Study) -> list[Cell]:
+    """Every cell of ``study``, meshes outermost, then pipelines, sweep points and repeats."""
+    defaults = _task_defaults(study.task)
+    cells = []
+    for mesh in study.meshes:
+        for pipe in study.pipelines:
+            for point in study.points:
+                at = pipe.at(point)
+                params = {**defaults, **study.params, **pipe.params,
+                          **{k: v for k, v in point.items() if "." not in k}}
+                for repeat, seed in enumerate(study.seeds):
+                    key = {"task": study.task, "mesh": mesh.identity, "merge_vertices": mesh.merge_vertices,
+                           "pipeline": {"name": at.name, **at.to_dict()}, "params": params, "seed": seed}
+                    cells.append(Cell(digest(key), mesh, at, dict(point), params, repeat, seed))
+    return cells
+
+
+def submission_order(cells: list[Cell]) -> list[Cell]:
+    """Largest mesh files first (longest-processing-time first keeps every worker busy to the end)."""
+    def size(cell: Cell) -> int:
+        if cell.mesh.generated:
+            return 0
+        try:
+            return os.path.getsize(cell.mesh.source)
+        except OSError:
+            return 0
+
+    return sorted(cells, key=size, reverse=True)
+
+
+def payload(cell: Cell, study: Study, *, blas_threads: int | None, worker_cache: str) -> dict[str, Any]:
+    """What a worker needs to run ``cell`` (plain JSON-compatible data; no objects cross processes)."""
+    return {
+        "schema": RECORD_SCHEMA, "cell": cell.id, "study": study.name, "config_hash": study.config_hash,
+        "task": study.task, "mesh": cell.mesh.label, "mesh_source": cell.mesh.source,
+        "merge_vertices": cell.mesh.merge_vertices, "pipeline": cell.pipeline.name,
+        "pipeline_config": cell.pipeline.to_dict(), "point": dict(cell.point), "params": dict(cell.params),
+        "repeat": cell.repeat, "seed": cell.seed, "blas_threads": blas_threads, "worker_cache": worker_cache,
+    }

@@ -1,0 +1,265 @@
+"""Running a study: every cell not yet in the store, on the chosen executor, saved as it finishes.
+
+Guarantees
+----------
+* **Crash-safe.** A record is appended (and ``fsync``\\ ed) as soon as its cell finishes; killing
+  the run at any moment loses at most the cells in flight. Running the same command again skips
+  every recorded cell and finishes the rest (``retry_failed=True`` also reruns the failed ones).
+* **A failing cell does not stop the study.** Its exception (type, message, traceback) is its
+  record. A worker process that dies (killed, out of memory) breaks the local pool: the pool is
+  restarted and the cells it was running are retried once; a cell that breaks it twice is recorded
+  as failed.
+* **Bounded.** At most ``2 × slots`` cells are submitted at a time.
+* **Threads.** With more than one cell at a time, each cell runs with ``cores // slots`` BLAS
+  threads (at least one): oversubscribed BLAS threads were measured 10–25× slower on this kind of
+  machine.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+import platform
+import socket
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from .config import Study
+from .executors import Workers, available_cores, start_workers
+from .grid import Cell, expand, payload, submission_order
+from .store import ResultsStore
+
+#: Retries of a cell whose worker process died under it, before it is recorded as failed.
+POOL_RETRIES = 1
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _versions(task: str, pipeline: dict[str, Any]) -> dict[str, Any]:
+    import numpy
+    import scipy
+
+    from .. import __version__, registry
+
+    plugins = {f"task:{task}": registry.provenance("task", task)}
+    for kind in ("dictionary", "solver"):
+        if pipeline.get(kind):
+            plugins[f"{kind}:{pipeline[kind]}"] = registry.provenance(kind, pipeline[kind])
+    return {"python": platform.python_version(), "specframe": __version__, "numpy": numpy.__version__,
+            "scipy": scipy.__version__, "plugins": plugins}
+
+
+def _apply_worker_cache(policy: str) -> None:
+    """``local``: a cache folder of this machine's own; ``off``: no disk cache (set before first use)."""
+    import tempfile
+
+    if policy == "local":
+        os.environ["SPECFRAME_CACHE"] = str(Path(tempfile.gettempdir()) / f"specframe-cache-{os.getuid()}")
+    elif policy == "off":
+        os.environ["SPECFRAME_NO_CACHE"] = "1"
+
+
+def _error(exc: BaseException) -> dict[str, str]:
+    return {"type": type(exc).__name__, "message": str(exc),
+            "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))}
+
+
+def run_cell(job: dict[str, Any]) -> dict[str, Any]:
+    """Run one cell described by ``job`` (:func:`~specframe.studies.grid.payload`); return its record.
+
+    Never raises for a failure of the task: the record then has ``status = "error"`` and the error.
+    """
+    from threadpoolctl import threadpool_limits
+
+    from .. import registry
+    from .config import MeshRef
+
+    record = {k: v for k, v in job.items() if k not in ("blas_threads", "worker_cache", "merge_vertices")}
+    record.update(host=socket.gethostname(), pid=os.getpid(), started=_now(), metrics={}, timings={}, info={},
+                  error=None)
+    start = time.perf_counter()
+    try:
+        if job.get("worker_cache", "shared") != "shared":
+            _apply_worker_cache(job["worker_cache"])
+        record["versions"] = _versions(job["task"], job["pipeline_config"])
+        with threadpool_limits(limits=job.get("blas_threads")):
+            mesh = MeshRef(job["mesh"], job["mesh_source"], "", bool(job.get("merge_vertices"))).load()
+            task = registry.create("task", job["task"], **job["params"])
+            pipe = job["pipeline_config"]
+            result = task.run(mesh, dictionary=pipe["dictionary"], solver=pipe["solver"],
+                              dictionary_params=pipe["dictionary_params"], solver_params=pipe["solver_params"],
+                              seed=job["seed"])
+        record.update(status="ok", metrics={k: float(v) for k, v in result.metrics.items()},
+                      timings={k: float(v) for k, v in result.timings.items()}, info=dict(result.info))
+    except Exception as exc:  # noqa: BLE001 - a failing cell is a result, not the end of the study
+        record.update(status="error", error=_error(exc))
+    record["timings"].setdefault("seconds", time.perf_counter() - start)
+    record["timings"]["cell_seconds"] = time.perf_counter() - start
+    record["finished"] = _now()
+    return record
+
+
+def failure_record(job: dict[str, Any], exc: BaseException, why: str) -> dict[str, Any]:
+    """The record of a cell whose worker never returned (the executor raised)."""
+    record = {k: v for k, v in job.items() if k not in ("blas_threads", "worker_cache", "merge_vertices")}
+    error = _error(exc)
+    error["message"] = f"{why}: {error['message']}" if error["message"] else why
+    record.update(status="error", error=error, metrics={}, timings={}, info={}, host=socket.gethostname(),
+                  pid=os.getpid(), started=_now(), finished=_now())
+    return record
+
+
+@dataclass
+class RunSummary:
+    """What a run did: cell counts, wall time, where the records are."""
+
+    study: str
+    store: Path
+    executor: str
+    total: int
+    skipped: int
+    ok: int = 0
+    failed: int = 0
+    seconds: float = 0.0
+    interrupted: bool = False
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def ran(self) -> int:
+        return self.ok + self.failed
+
+    def line(self) -> str:
+        text = (f"{self.study}: {self.total} cells — {self.ok} done now, {self.skipped} already in the store, "
+                f"{self.failed} failed — in {self.seconds:.1f} s on {self.executor}; records in {self.store}")
+        if self.interrupted:
+            text += f"\ninterrupted: {self.total - self.skipped - self.ran} cells left; run the same command again to finish"
+        return text
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"study": self.study, "store": str(self.store), "executor": self.executor, "total": self.total,
+                "skipped": self.skipped, "ok": self.ok, "failed": self.failed, "seconds": self.seconds,
+                "interrupted": self.interrupted, "failures": self.failures}
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="cell", file=sys.stderr, disable=None if enabled else True,
+                dynamic_ncols=True)
+
+
+def pending_cells(study: Study, store: ResultsStore, *, retry_failed: bool = False) -> tuple[list[Cell], int]:
+    """The cells still to run (largest meshes first) and how many are skipped."""
+    cells = expand(study)
+    done = store.finished(retry_failed=retry_failed)
+    todo = [c for c in cells if c.id not in done]
+    return submission_order(todo), len(cells) - len(todo)
+
+
+def run_study(study: Study, output: str | os.PathLike, *, executor: str = "processes", jobs: int | None = None,
+              scheduler: str | None = None, worker_cache: str = "shared", retry_failed: bool = False,
+              progress: bool = True) -> RunSummary:
+    """Run every cell of ``study`` that ``output``'s store does not hold yet (see the module docstring).
+
+    Parameters
+    ----------
+    study : Study
+        From :func:`~specframe.studies.config.load_study`.
+    output : path
+        The study's folder (created); its records go to ``output/results.jsonl``.
+    executor : "serial", "processes" or "dask"
+    jobs : int, optional
+        Local processes (default: the available cores), or at most this many Dask cells at once.
+    scheduler : str
+        The Dask scheduler's address (``tcp://host:8786``), for ``executor="dask"``.
+    worker_cache : "shared", "local" or "off"
+        The eigenbasis cache of worker processes: the usual one (safe to share, even over a network
+        file system), one per machine in its temporary folder, or none.
+    retry_failed : bool
+        Rerun cells whose record is a failure.
+    progress : bool
+        A progress bar with counts and ETA on stderr (when it is a terminal).
+    """
+    store = ResultsStore(output).open_for_append()
+    try:
+        todo, skipped = pending_cells(study, store, retry_failed=retry_failed)
+        summary = RunSummary(study.name, store.path, executor, study.n_cells, skipped)
+        start = time.perf_counter()
+        if todo:
+            workers = start_workers(executor, jobs=jobs, scheduler=scheduler)
+            summary.executor = workers.description
+            blas = None if workers.slots == 1 else max(1, available_cores() // workers.slots)
+            cache = "shared" if workers.in_process else worker_cache
+            jobs_of = [payload(c, study, blas_threads=blas, worker_cache=cache) for c in todo]
+            bar = _progress(len(todo), study.name, progress)
+            try:
+                _drive(workers, executor, jobs, scheduler, jobs_of, store, summary, bar)
+            except KeyboardInterrupt:
+                summary.interrupted = True
+            finally:
+                bar.close()
+        summary.seconds = time.perf_counter() - start
+        return summary
+    finally:
+        store.close()
+
+
+def _drive(workers: Workers, executor: str, jobs: int | None, scheduler: str | None, queue: list[dict],
+           store: ResultsStore, summary: RunSummary, bar) -> None:
+    """Submit at most ``2 × slots`` cells at a time; append each record as its cell finishes."""
+    queue = list(reversed(queue))  # pop() from the end = submission order
+    in_flight: dict[cf.Future, dict] = {}
+    breaks: dict[str, int] = {}
+    try:
+        while queue or in_flight:
+            while queue and len(in_flight) < 2 * workers.slots:
+                job = queue.pop()
+                in_flight[workers.executor.submit(run_cell, job)] = job
+            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+            broken = False
+            for future in done:
+                job = in_flight.pop(future)
+                try:
+                    record = future.result()
+                except cf.process.BrokenProcessPool as exc:
+                    broken = True
+                    breaks[job["cell"]] = breaks.get(job["cell"], 0) + 1
+                    if breaks[job["cell"]] <= POOL_RETRIES:
+                        queue.append(job)
+                        continue
+                    record = failure_record(job, exc, "the worker process died while running this cell "
+                                                      "(killed, or out of memory?)")
+                except Exception as exc:  # noqa: BLE001 - the executor failed, not the task
+                    record = failure_record(job, exc, f"the {executor} executor could not run this cell")
+                _save(record, store, summary, bar)
+            if broken:
+                for future, job in list(in_flight.items()):  # the rest of the pool is gone too
+                    queue.append(job)
+                in_flight.clear()
+                workers.close(cancel=True)
+                workers.executor = start_workers(executor, jobs=jobs, scheduler=scheduler).executor
+    except BaseException:
+        workers.close(cancel=True)
+        raise
+    workers.close()
+
+
+def _save(record: dict, store: ResultsStore, summary: RunSummary, bar) -> None:
+    store.append(record)
+    if record.get("status") == "ok":
+        summary.ok += 1
+    else:
+        summary.failed += 1
+        err = record.get("error") or {}
+        summary.failures.append(f"{record.get('mesh')} × {record.get('pipeline')} {record.get('point') or ''}: "
+                                f"{err.get('type')}: {err.get('message')}")
+    bar.update(1)
+    if summary.failed:
+        bar.set_postfix(failed=summary.failed)

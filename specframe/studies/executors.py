@@ -43,9 +43,11 @@ class Workers:
     client: Any = None
 
     def close(self, *, cancel: bool = False) -> None:
-        self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
-        if self.client is not None:
+        if self.client is not None:  # Dask's executor has no cancel_futures: cancel through the client
+            self.executor.shutdown(wait=not cancel)
             self.client.close()
+        else:
+            self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
 
 
 def available_cores() -> int:

@@ -80,6 +80,13 @@ Checks of one kind
     (both orders) gives a :class:`~specframe.interfaces.Correspondence` with equal-length integer
     ``source``/``target`` arrays within the vertex ranges of ``shape_a``/``shape_b``, and a finite
     ``confidence`` of the same length (or ``None``).
+``check_task_output`` (task)
+    The class declares consistent ``metrics`` (distinct names), ``default_metrics`` and
+    ``lower_is_better`` among them, and ``curves`` whose ``x``/``y`` are metrics or parameters; on
+    two tiny meshes ``run(mesh, seed=0)`` returns a :class:`~specframe.interfaces.TaskResult` whose
+    ``metrics`` has exactly the declared names with real-number values (NaN allowed), whose
+    ``timings`` are finite non-negative numbers including ``"seconds"``, and whose ``info`` is
+    JSON-serializable (a study writes all three into its records).
 
 Tags read by the checks
 -----------------------
@@ -123,6 +130,7 @@ from ..interfaces import (
     Correspondence,
     LaplacianMatrices,
     SparseCode,
+    TaskResult,
 )
 from ..mesh import Mesh
 from .meshes import jittered, permuted, rigidly_moved, tiny_meshes
@@ -520,7 +528,7 @@ def _standard_inputs(kind: str, component) -> dict[str, Any]:
         rows = np.sort(np.random.default_rng(12).choice(A.shape[0], size=30, replace=False))
         return {"A": A, "Y": Y, "rows": rows, "operator": MatrixAtoms(A.copy())}
     meshes = _sample_meshes(component)
-    if kind == "laplacian":
+    if kind in ("laplacian", "task"):
         return {"meshes": meshes}
     if kind == "matcher":
         name, mesh = next(reversed(meshes.items()))
@@ -557,7 +565,7 @@ def _input_view(kind: str, inputs: dict[str, Any], *, copy: bool) -> dict[str, A
         for k in ("A", "Y", "rows"):
             out[k] = take(inputs[k])
         out["Atoms operator"] = take(inputs["operator"].matrix)
-    elif kind == "laplacian":
+    elif kind in ("laplacian", "task"):
         for n, m in inputs["meshes"].items():
             mesh_arrays(f"mesh {n!r}", m)
     elif kind == "matcher":
@@ -609,6 +617,11 @@ def _standard_run(kind: str, component, inputs: dict[str, Any]) -> dict[str, np.
                 value = getattr(corr, attr, None)
                 if value is not None:
                     out[f"{attr} on pair {n!r}"] = _as_array(value)
+    elif kind == "task":
+        for n, mesh in inputs["meshes"].items():
+            result = _call(f"run({n}, seed=0)", component.run, mesh, seed=0)
+            for key, value in sorted(dict(getattr(result, "metrics", {}) or {}).items()):
+                out[f"metric {key!r} on {n!r}"] = np.asarray(value, dtype=float)
     elif kind == "solver":
         calls = [
             ("solve(A, Y, n_atoms=4)", (inputs["A"], inputs["Y"]), {"n_atoms": 4}),
@@ -1242,6 +1255,70 @@ def check_matcher_output(component) -> None:
     p.raise_if_any()
 
 
+# --- tasks --------------------------------------------------------------------------------------
+
+
+def _task_declaration_problems(cls) -> list[str]:
+    problems = []
+    metrics = tuple(getattr(cls, "metrics", ()))
+    if not metrics or not all(isinstance(m, str) and m for m in metrics):
+        problems.append(f"metrics must be a non-empty tuple of names, got {metrics!r}")
+    elif len(set(metrics)) != len(metrics):
+        problems.append(f"metrics lists a name twice: {metrics!r}")
+    for attribute in ("default_metrics", "lower_is_better"):
+        extra = [m for m in getattr(cls, attribute, ()) if m not in metrics]
+        if extra:
+            problems.append(f"{attribute} names {extra}, which are not among metrics {metrics}")
+    names = set(metrics) | set(cls.param_names())
+    for curve in getattr(cls, "curves", ()):
+        for axis in ("x", "y"):
+            if getattr(curve, axis, None) not in names:
+                problems.append(f"curve {curve!r}: {axis} = {getattr(curve, axis, None)!r} is neither a metric nor "
+                                "a parameter")
+    return problems
+
+
+def _task_result_problems(result: Any, metrics: tuple[str, ...]) -> list[str]:
+    import json
+    import numbers
+
+    if not isinstance(result, TaskResult):
+        return [f"run() returned a {type(result).__name__}, not specframe.interfaces.TaskResult"]
+    problems = []
+    got = dict(result.metrics or {})
+    if set(got) != set(metrics):
+        problems.append(f"metrics has {sorted(got)}, the class declares {sorted(metrics)}")
+    bad = [k for k, v in got.items() if isinstance(v, bool) or not isinstance(v, numbers.Real)]
+    if bad:
+        problems.append(f"metrics {bad} are not real numbers")
+    timings = dict(result.timings or {})
+    if "seconds" not in timings:
+        problems.append("timings has no 'seconds' (the whole run's time)")
+    wrong = [k for k, v in timings.items()
+             if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) or v < 0]
+    if wrong:
+        problems.append(f"timings {wrong} are not finite non-negative numbers")
+    try:
+        json.dumps(result.info)
+    except (TypeError, ValueError) as exc:
+        problems.append(f"info is not JSON-serializable: {exc}")
+    return problems
+
+
+@_check
+def check_task_output(component) -> None:
+    """Declared metrics and curves are consistent; ``run`` gives a TaskResult with exactly them."""
+    p = _Problems()
+    cls = type(component)
+    for problem in _task_declaration_problems(cls):
+        p.add(f"{cls.__qualname__}: {problem}")
+    meshes = _sample_meshes(component)
+    for name, mesh in meshes.items():
+        result = _call(f"run({name}, seed=0)", component.run, mesh, seed=0)
+        p.extend(_where(name, mesh), _task_result_problems(result, tuple(cls.metrics)))
+    p.raise_if_any()
+
+
 # --- selection ----------------------------------------------------------------------------------
 
 
@@ -1270,6 +1347,7 @@ CHECKS: list[tuple[str, Callable, Callable]] = [
     ("check_solver_contract", check_solver_contract, lambda k, t, c: k == "solver"),
     ("check_descriptor_output", check_descriptor_output, lambda k, t, c: k == "descriptor"),
     ("check_matcher_output", check_matcher_output, lambda k, t, c: k == "matcher"),
+    ("check_task_output", check_task_output, lambda k, t, c: k == "task"),
     ("check_no_input_mutation", check_no_input_mutation, _has_kind),
     ("check_deterministic", check_deterministic, _determinism_applies),
 ]

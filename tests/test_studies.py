@@ -1,0 +1,501 @@
+"""Studies: config validation, the grid, the store, the runner (serial, processes, Dask), the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from specframe import registry
+from specframe.errors import SpecframeWarning
+from specframe.interfaces import Curve, Task, TaskResult
+from specframe.studies import (ResultsStore, StoreError, StudyConfigError, expand, load_study, parse_study,
+                               run_study)
+from specframe.studies.grid import payload
+from specframe.studies.runner import run_cell
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL = """
+[study]
+name = "small"
+task = "compression"
+
+[meshes]
+generated = ["gen:icosphere:subdivisions=2", { shape = "torus", major_sections = 24, minor_sections = 12, label = "torus" }]
+
+[params]
+patch_size = 200
+hausdorff = false
+
+[[pipelines]]
+name = "KG"
+dictionary = "mhb"
+solver = "truncation"
+
+[[pipelines]]
+name = "S-OMP/SGW+MHB"
+dictionary = "sgw_mhb"
+solver = "somp"
+
+[sweep]
+ratio = [0.1, 0.3]
+"""
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def problems_of(text: str, tmp_path: Path) -> dict[str, str]:
+    with pytest.raises(StudyConfigError) as info:
+        load_study(write(tmp_path / "study.toml", text))
+    return dict(info.value.problems)
+
+
+# --- config -------------------------------------------------------------------------------------
+
+
+def test_small_study_expands_to_its_grid(tmp_path):
+    study = load_study(write(tmp_path / "small.toml", SMALL))
+    assert study.n_cells == 2 * 2 * 2 * 1
+    cells = expand(study)
+    assert len({c.id for c in cells}) == len(cells) == study.n_cells
+    assert {c.mesh.label for c in cells} == {"icosphere:subdivisions=2", "torus"}
+    assert {c.params["ratio"] for c in cells} == {0.1, 0.3}
+    assert all(c.params["patch_size"] == 200 and c.params["bits"] == 12 for c in cells)  # defaults filled in
+
+
+def test_every_problem_is_reported_at_once_with_key_paths_and_suggestions(tmp_path):
+    problems = problems_of("""
+        [study]
+        task = "compresion"
+        repets = 2
+        [meshes]
+        paths = ["nothere.obj"]
+        generated = ["gen:torsu", "gen:torus:majr=2"]
+        [[pipelines]]
+        dictionary = "sgw_mhbb"
+        solver = "som"
+        [[pipelines]]
+        dictionary = "sgw"
+        solver = "somp"
+        dictionary_params = { n_scale = 3 }
+        [sweep]
+        "dict.x" = [1]
+        [run]
+        executor = "dusk"
+        [extra]
+        """, tmp_path)
+    expected = {
+        "study.task": "did you mean 'compression'?",
+        "study.repets": "did you mean 'repeats'?",
+        "meshes.paths[0]": "no such file",
+        "meshes.generated[0]": "did you mean 'torus'?",
+        "meshes.generated[1]": "major_radius",
+        "pipelines[0].dictionary": "did you mean 'sgw_mhb'?",
+        "pipelines[0].solver": "did you mean 'somp'?",
+        "pipelines[1].dictionary_params": "did you mean 'n_scales'?",
+        'sweep."dict.x"': "dictionary.NAME or solver.NAME",
+        "run.executor": "did you mean 'dask'?",
+        "extra": "unknown key",
+    }
+    for path, text in expected.items():
+        assert path in problems, f"{path} not reported; got {sorted(problems)}"
+        assert text in problems[path], problems[path]
+
+
+def test_task_parameters_and_metrics_are_checked_against_the_plugin(tmp_path):
+    problems = problems_of("""
+        [study]
+        task = "compression"
+        metrics = ["combined_eror"]
+        [meshes]
+        generated = ["gen:cube"]
+        [params]
+        patchsize = 3
+        [[pipelines]]
+        dictionary = "mhb"
+        solver = "truncation"
+        params = { smothing = 0 }
+        [sweep]
+        rato = [0.1]
+        """, tmp_path)
+    assert "did you mean 'combined_error'?" in problems["study.metrics[0]"]
+    assert "did you mean 'patch_size'?" in problems["params.patchsize"]
+    assert "did you mean 'smoothing'?" in problems["pipelines[0].params.smothing"]
+    assert "did you mean 'ratio'?" in problems["sweep.rato"]
+
+
+def test_values_are_validated_by_the_plugins_for_every_sweep_point(tmp_path):
+    problems = problems_of("""
+        [study]
+        task = "compression"
+        [meshes]
+        generated = ["gen:cube"]
+        [[pipelines]]
+        dictionary = "mhb"
+        solver = "somp"
+        dictionary_params = { laplacian = "cotangent" }
+        [sweep]
+        ratio = [0.2, 1.5]
+        """, tmp_path)
+    text = "\n".join(problems.values())
+    assert "ratio must be a number in (0, 1]" in text and "got 1.5" in text
+    assert "connectivity_only" in text  # a decoder cannot rebuild a geometry-dependent dictionary
+
+
+def test_toml_syntax_errors_and_missing_files_are_one_clear_problem(tmp_path):
+    problems = problems_of("[study\ntask = 1", tmp_path)
+    assert "not valid TOML" in problems[""]
+    with pytest.raises(StudyConfigError, match="no such file"):
+        load_study(tmp_path / "absent.toml")
+
+
+def test_mesh_paths_globs_root_and_labels(tmp_path):
+    from specframe import shapes
+
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    for name in ("a", "b"):
+        shapes.from_spec("gen:icosphere:subdivisions=1").save(folder / f"{name}.obj")
+    (folder / "notes.txt").write_text("not a mesh")
+    study = parse_study({"study": {"task": "compression"},
+                         "meshes": {"root": "meshes", "paths": ["*.obj"], "generated": ["gen:cube"]},
+                         "pipelines": [{"dictionary": "mhb", "solver": "truncation"}]}, base=tmp_path)
+    assert [m.label for m in study.meshes] == ["a", "b", "cube"]
+    assert study.meshes[0].identity.startswith("sha256:") and study.meshes[0].identity == study.meshes[1].identity
+    os.environ["SF_TEST_MESHES"] = str(folder)
+    try:
+        again = parse_study({"study": {"task": "compression"}, "meshes": {"root": "$SF_TEST_MESHES", "paths": ["a.obj"]},
+                             "pipelines": [{"dictionary": "mhb", "solver": "truncation"}]}, base=Path("/"))
+    finally:
+        del os.environ["SF_TEST_MESHES"]
+    assert again.meshes[0].source == str((folder / "a.obj").resolve())
+    problems = problems_of(f"""
+        [study]
+        task = "compression"
+        [meshes]
+        root = "{folder}"
+        paths = ["a.obj", "a.obj", "*.ply", "notes.txt"]
+        [[pipelines]]
+        dictionary = "mhb"
+        solver = "truncation"
+        """, tmp_path)
+    assert "listed twice" in problems["meshes"]
+    assert "no file matches" in problems["meshes.paths[2]"]
+    assert "unsupported mesh format '.txt'" in problems["meshes.paths[3]"]
+
+
+def test_sweep_modes_seeds_and_repeats(tmp_path):
+    base = {"study": {"task": "inpainting", "repeats": 3, "seed": 5}, "meshes": {"generated": ["gen:cube"]},
+            "pipelines": [{"params": {"method": "lsm"}}]}
+    study = parse_study({**base, "sweep": {"missing": [0.1, 0.2], "channels": ["separate", "joint"]}})
+    assert len(study.points) == 4 and study.seeds == (5, 6, 7) and study.n_cells == 12
+    zipped = parse_study({**base, "sweep": {"mode": "zip", "missing": [0.1, 0.2], "channels": ["separate", "joint"]}})
+    assert [dict(p) for p in zipped.points] == [{"missing": 0.1, "channels": "separate"},
+                                                {"missing": 0.2, "channels": "joint"}]
+    with pytest.raises(StudyConfigError, match="one length"):
+        parse_study({**base, "sweep": {"mode": "zip", "missing": [0.1, 0.2], "channels": ["joint"]}})
+    with pytest.raises(StudyConfigError, match="seeds lists 2 seeds"):
+        parse_study({**base, "study": {"task": "inpainting", "repeats": 3, "seeds": [1, 2]}})
+
+
+def test_cell_ids_are_stable_and_follow_what_decides_the_result(tmp_path):
+    study = load_study(write(tmp_path / "small.toml", SMALL))
+    ids = [c.id for c in expand(study)]
+    assert ids == [c.id for c in expand(load_study(tmp_path / "small.toml"))]
+    edited = SMALL.replace("ratio = [0.1, 0.3]", "ratio = [0.1, 0.2]")
+    changed = [c.id for c in expand(load_study(write(tmp_path / "edited.toml", edited)))]
+    kept = set(ids) & set(changed)
+    assert len(kept) == 4  # the ratio-0.1 cells keep their results; the others are new
+    other = SMALL.replace('name = "KG"', 'name = "Karni-Gotsman"')
+    assert set(ids) != {c.id for c in expand(load_study(write(tmp_path / "renamed.toml", other)))}
+
+
+def test_the_examples_are_valid_studies():
+    study = load_study(ROOT / "examples" / "compression.toml")
+    assert study.task == "compression" and study.n_cells == 36
+    assert [p.name for p in study.pipelines] == ["KG", "S-MP/MHB", "S-OMP/SGW", "S-OMP/SGW+MHB"]
+    assert all(m.generated for m in study.meshes)
+    shared = ROOT.parent / "shared" / "meshes"
+    for name in ("compression-meshes.toml", "inpainting-meshes.toml"):
+        if shared.is_dir():
+            assert load_study(ROOT / "examples" / name).n_cells >= 4
+        else:
+            with pytest.raises(StudyConfigError, match="meshes"):
+                load_study(ROOT / "examples" / name)
+
+
+# --- store --------------------------------------------------------------------------------------
+
+
+def test_store_appends_durably_and_cuts_a_torn_last_line(tmp_path):
+    with ResultsStore(tmp_path).open_for_append() as store:
+        store.append({"schema": 1, "cell": "a", "status": "ok", "metrics": {"x": float("nan")}})
+        store.append({"schema": 1, "cell": "b", "status": "error"})
+    path = tmp_path / "results.jsonl"
+    lines = path.read_text().splitlines()
+    assert len(lines) == 2 and json.loads(lines[0])["metrics"] == {"x": None}  # strict JSON: NaN is null
+    with open(path, "ab") as f:
+        f.write(b'{"schema": 1, "cell": "c", "sta')  # killed in the middle of a write
+    assert [r["cell"] for r in ResultsStore(tmp_path).records()] == ["a", "b"]
+    with pytest.warns(SpecframeWarning, match="unfinished record"):
+        store = ResultsStore(tmp_path).open_for_append()
+    store.append({"schema": 1, "cell": "c", "status": "ok"})
+    store.close()
+    assert [r["cell"] for r in ResultsStore(tmp_path).records()] == ["a", "b", "c"]
+    assert ResultsStore(tmp_path).finished() == {"a", "b", "c"}
+    assert ResultsStore(tmp_path).finished(retry_failed=True) == {"a", "c"}
+
+
+def test_store_refuses_damage_in_the_middle_a_newer_schema_and_a_second_writer(tmp_path):
+    path = tmp_path / "results.jsonl"
+    path.write_text('{"schema": 1, "cell": "a"}\nGARBAGE\n{"schema": 1, "cell": "b"}\n')
+    with pytest.raises(StoreError, match="line 2"):
+        ResultsStore(path).records()
+    path.write_text('{"schema": 99, "cell": "a"}\n')
+    with pytest.raises(StoreError, match="newer"):
+        ResultsStore(path).records()
+    path.write_text("")
+    first = ResultsStore(path).open_for_append()
+    try:
+        with pytest.raises(StoreError, match=f"pid {os.getpid()}"):
+            ResultsStore(path).open_for_append()
+    finally:
+        first.close()
+    ResultsStore(path).open_for_append().close()  # the lock is released with the writer
+
+
+# --- runner -------------------------------------------------------------------------------------
+
+
+def test_serial_run_records_every_cell_once_and_a_rerun_skips_them(tmp_path):
+    study = load_study(write(tmp_path / "small.toml", SMALL))
+    summary = run_study(study, tmp_path / "out", executor="serial", progress=False)
+    assert (summary.ok, summary.failed, summary.skipped) == (8, 0, 0)
+    records = ResultsStore(tmp_path / "out").records()
+    assert sorted(r["cell"] for r in records) == sorted(c.id for c in expand(study))
+    record = records[0]
+    assert record["status"] == "ok" and record["config_hash"] == study.config_hash
+    assert set(record["metrics"]) == set(registry.get("task", "compression").metrics)
+    assert record["versions"]["specframe"] and "dictionary:mhb" in record["versions"]["plugins"] \
+        or "dictionary:sgw_mhb" in record["versions"]["plugins"]
+    assert record["versions"]["plugins"]["task:compression"].startswith("specframe ")
+    again = run_study(study, tmp_path / "out", executor="serial", progress=False)
+    assert (again.ok, again.skipped) == (0, 8) and len(ResultsStore(tmp_path / "out").records()) == 8
+
+
+def test_a_failing_cell_is_recorded_and_the_study_goes_on(tmp_path):
+    from specframe import shapes
+
+    shapes.from_spec("gen:icosphere:subdivisions=1").save(tmp_path / "good.obj")
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")  # face points at a missing vertex
+    text = """
+        [study]
+        task = "inpainting"
+        [meshes]
+        paths = ["good.obj", "broken.obj"]
+        [[pipelines]]
+        name = "LSM"
+        params = { method = "lsm" }
+        """
+    study = load_study(write(tmp_path / "s.toml", text))
+    summary = run_study(study, tmp_path / "out", executor="serial", progress=False)
+    assert (summary.ok, summary.failed) == (1, 1)
+    failed = [r for r in ResultsStore(tmp_path / "out").records() if r["status"] == "error"][0]
+    assert failed["mesh"] == "broken" and failed["error"]["type"] and "Traceback" in failed["error"]["traceback"]
+    assert "broken" in summary.failures[0]
+    skipped = run_study(study, tmp_path / "out", executor="serial", progress=False)
+    assert skipped.ok + skipped.failed == 0
+    retried = run_study(study, tmp_path / "out", executor="serial", retry_failed=True, progress=False)
+    assert (retried.ok, retried.failed) == (0, 1)
+    assert len(ResultsStore(tmp_path / "out").records()) == 3  # records are appended, never rewritten
+
+
+class _MeanEdge(Task):
+    """A third party's task: the mean edge length, times a parameter (fails when asked to)."""
+
+    name = "mean_edge_test"
+    summary = "mean edge length (a test task)"
+    metrics = ("mean_edge",)
+    curves = (Curve("scale", "mean_edge"),)
+    tags = {"uses_pipeline": False}
+
+    def __init__(self, scale: float = 1.0, fail: bool = False):
+        self.scale = scale
+        self.fail = fail
+
+    def run(self, mesh, *, dictionary=None, solver=None, dictionary_params=None, solver_params=None, seed=0):
+        if self.fail:
+            raise RuntimeError("asked to fail")
+        E = mesh.edges
+        value = float(np.linalg.norm(mesh.vertices[E[:, 0]] - mesh.vertices[E[:, 1]], axis=1).mean())
+        return TaskResult({"mean_edge": self.scale * value}, {"seconds": 0.0})
+
+
+def test_a_plugin_task_runs_in_a_study_and_passes_conformance():
+    from specframe.testing import check_component
+
+    check_component(_MeanEdge)
+    registry.register("task", _MeanEdge, replace=True)
+    try:
+        study = parse_study({"study": {"task": "mean_edge_test"}, "meshes": {"generated": ["gen:cube"]},
+                             "pipelines": [{"name": "plain"}, {"name": "broken", "params": {"fail": True}}],
+                             "sweep": {"scale": [1.0, 2.0]}})
+        records = [run_cell(payload(c, study, blas_threads=None, worker_cache="shared")) for c in expand(study)]
+    finally:
+        registry.registry_for("task").unregister("mean_edge_test")
+    ok = sorted(r["metrics"]["mean_edge"] for r in records if r["status"] == "ok")
+    assert len(ok) == 2 and ok[1] == pytest.approx(2 * ok[0])
+    assert [r["error"]["message"] for r in records if r["status"] == "error"] == ["asked to fail"] * 2
+
+
+def test_inpainting_study_with_repeats_gives_mean_and_std(tmp_path):
+    from specframe.studies.report import summarize
+
+    study = parse_study({"study": {"task": "inpainting", "repeats": 2},
+                         "meshes": {"generated": ["gen:bumpy_sphere:subdivisions=2"]},
+                         "pipelines": [{"name": "LSM", "params": {"method": "lsm"}},
+                                       {"name": "thin plate", "params": {"method": "thin_plate"}}],
+                         "sweep": {"missing": [0.1, 0.3]}})
+    run_study(study, tmp_path, executor="serial", progress=False)
+    rows = summarize(ResultsStore(tmp_path).records(), ["rmse"])
+    assert len(rows) == 4 and all(r.n == 2 and r.std["rmse"] > 0 for r in rows)  # two seeds, two masks
+
+
+def _records_by_cell(folder: Path) -> dict[str, dict]:
+    out = {}
+    for r in ResultsStore(folder).records():
+        assert r["cell"] not in out, f"cell {r['cell']} recorded twice"
+        out[r["cell"]] = r
+    return out
+
+
+KILL_STUDY = """
+[study]
+name = "killed"
+task = "compression"
+[meshes]
+generated = [{ shape = "bumpy_sphere", subdivisions = 4, label = "bumpy" }]
+[params]
+patch_size = 500
+hausdorff = false
+[[pipelines]]
+name = "S-OMP/SGW+MHB"
+dictionary = "sgw_mhb"
+solver = "somp"
+[sweep]
+ratio = [0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4]
+"""
+
+
+@pytest.mark.slow
+def test_kill_9_mid_run_then_rerun_gives_one_record_per_cell_and_the_same_metrics(tmp_path):
+    config = write(tmp_path / "killed.toml", KILL_STUDY)
+    study = load_study(config)
+    reference = run_study(study, tmp_path / "reference", executor="serial", progress=False)
+    assert reference.ok == study.n_cells == 8
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "specframe", "compare", str(config), "-o", str(out), "--executor", "processes",
+               "--jobs", "2", "--no-report"]
+    process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    store = out / "results.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if store.exists() and store.read_bytes().count(b"\n") >= 2:
+            break
+        time.sleep(0.01)
+    os.killpg(process.pid, signal.SIGKILL)  # the runner and its workers, at once
+    process.wait()
+    process.stderr.close()
+    partial = len(ResultsStore(out).records())
+    assert 2 <= partial < 8, f"the kill should land mid-run ({partial} of 8 cells recorded)"
+    resumed = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{partial} already in the store" in resumed.stdout
+    got, want = _records_by_cell(out), _records_by_cell(tmp_path / "reference")
+    assert set(got) == set(want)
+    for cell, record in want.items():
+        assert got[cell]["status"] == "ok"
+        assert got[cell]["metrics"] == record["metrics"], f"cell {cell} differs from the uninterrupted run"
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_runs_a_study_through_the_same_code_path(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    study = load_study(write(tmp_path / "small.toml", SMALL))
+    run_study(study, tmp_path / "reference", executor="serial", progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        summary = run_study(study, tmp_path / "dask", executor="dask", scheduler=cluster.scheduler_address,
+                            worker_cache="local", progress=False)
+    assert (summary.ok, summary.failed) == (8, 0) and "Dask at tcp://127.0.0.1" in summary.executor
+    got, want = _records_by_cell(tmp_path / "dask"), _records_by_cell(tmp_path / "reference")
+    assert {c: r["metrics"] for c, r in got.items()} == {c: r["metrics"] for c, r in want.items()}
+    assert {r["pid"] for r in got.values()} != {os.getpid()}  # ran in the worker process
+
+
+def test_dask_executor_errors_are_clear():
+    from specframe.errors import ParameterError
+    from specframe.studies.executors import start_workers
+
+    with pytest.raises(ParameterError, match="--scheduler"):
+        start_workers("dask", scheduler=None)
+    pytest.importorskip("distributed")
+    with pytest.raises(ParameterError, match="cannot reach the Dask scheduler"):
+        start_workers("dask", scheduler="tcp://127.0.0.1:9")
+
+
+# --- command line -------------------------------------------------------------------------------
+
+
+def run_cli(*args: str, cwd: Path | None = None):
+    from specframe.cli import main
+
+    return main(list(args))
+
+
+def test_compare_dry_run_prints_the_grid_and_its_size(tmp_path, capsys):
+    config = write(tmp_path / "small.toml", SMALL)
+    assert run_cli("compare", str(config), "--dry-run", "-o", str(tmp_path / "out")) == 0
+    out = capsys.readouterr().out
+    assert "8 cells = 2 meshes × 2 pipelines × 2 sweep points × 1 repeat" in out
+    assert out.count("to run") == 8
+    assert not (tmp_path / "out").exists()  # nothing run, nothing written
+    assert run_cli("compare", str(config), "--dry-run", "--json") == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["cells"] == 8 and len(data["grid"]) == 8
+
+
+def test_compare_runs_reports_and_report_rebuilds(tmp_path, capsys):
+    config = write(tmp_path / "small.toml", SMALL)
+    out = tmp_path / "out"
+    assert run_cli("compare", str(config), "-o", str(out), "--executor", "serial") == 0
+    text = capsys.readouterr().out
+    assert "small: 8 cells — 8 done now, 0 already in the store, 0 failed" in text
+    assert "S-OMP/SGW+MHB" in text and "combined_error" in text
+    for name in ("table.csv", "table.md", "report.html", "times.png", "curve-0-bpv-combined_error.png"):
+        assert (out / name).is_file(), name
+    (out / "report.html").unlink()
+    assert run_cli("report", str(out), "-o", str(tmp_path / "again")) == 0
+    assert (tmp_path / "again" / "report.html").is_file()
+    assert run_cli("report", str(tmp_path / "nothing")) == 1
+    assert "no results store" in capsys.readouterr().err
+
+
+def test_compare_with_a_bad_config_lists_the_problems_and_runs_nothing(tmp_path, capsys):
+    config = write(tmp_path / "bad.toml", SMALL.replace('solver = "somp"', 'solver = "sompp"'))
+    assert run_cli("compare", str(config), "-o", str(tmp_path / "out")) == 1
+    err = capsys.readouterr().err
+    assert "pipelines[1].solver" in err and "did you mean 'somp'?" in err and "nothing was run" in err
+    assert not (tmp_path / "out").exists()

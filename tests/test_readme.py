@@ -18,7 +18,7 @@ def test_readme_opens_with_exactly_two_setup_commands():
     commands = readme_setup_commands()
     assert len(commands) == 2
     assert all("\n" not in c for c in commands)
-    assert "gen:bumpy_sphere" in commands[0] and "pytest" in commands[1]
+    assert commands[0].endswith("specframe compare examples/compression.toml") and "pytest" in commands[1]
 
 
 def test_ci_runs_the_readme_commands():

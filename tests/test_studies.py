@@ -499,3 +499,20 @@ def test_compare_with_a_bad_config_lists_the_problems_and_runs_nothing(tmp_path,
     err = capsys.readouterr().err
     assert "pipelines[1].solver" in err and "did you mean 'somp'?" in err and "nothing was run" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_task_example_of_the_plugin_guide_works(tmp_path):
+    import importlib.util
+    import re
+
+    from specframe import shapes
+    from specframe.testing import check_component
+
+    text = (ROOT / "docs" / "plugins.md").read_text()
+    code = re.search(r"```python\n(import numpy as np\nfrom specframe.interfaces import Curve.*?)```", text, re.S)
+    module_path = write(tmp_path / "guide_task.py", code.group(1))  # the guide's own code, as a module
+    spec = importlib.util.spec_from_file_location("guide_task", module_path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    check_component(module.SpectralGap)
+    assert module.SpectralGap().run(shapes.from_spec("gen:torus")).metrics["lambda2"] > 0

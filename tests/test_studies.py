@@ -453,7 +453,7 @@ def test_dask_executor_errors_are_clear():
         start_workers("dask", scheduler=None)
     pytest.importorskip("distributed")
     with pytest.raises(ParameterError, match="cannot reach the Dask scheduler"):
-        start_workers("dask", scheduler="tcp://127.0.0.1:9")
+        start_workers("dask", scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)
 
 
 # --- command line -------------------------------------------------------------------------------

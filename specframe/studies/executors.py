@@ -65,7 +65,7 @@ def _processes(jobs: int | None) -> Workers:
                    f"{jobs} local process{'es' if jobs != 1 else ''}")
 
 
-def _dask(scheduler: str | None, jobs: int | None) -> Workers:
+def _dask(scheduler: str | None, jobs: int | None, connect_timeout: float) -> Workers:
     try:
         from distributed import Client
     except ImportError:
@@ -75,7 +75,7 @@ def _dask(scheduler: str | None, jobs: int | None) -> Workers:
         raise ParameterError("--executor dask needs --scheduler ADDRESS (e.g. tcp://10.0.0.5:8786): start a "
                              "scheduler with `dask scheduler` and workers with `dask worker ADDRESS`")
     try:
-        client = Client(scheduler, timeout="20s", set_as_default=False)
+        client = Client(scheduler, timeout=f"{connect_timeout}s", set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise ParameterError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}; check the address and "
                              "that `dask scheduler` is running there") from None
@@ -102,12 +102,14 @@ def _has_specframe() -> bool:
     return importlib.util.find_spec("specframe") is not None
 
 
-def start_workers(executor: str, *, jobs: int | None = None, scheduler: str | None = None) -> Workers:
-    """The :class:`Workers` of ``executor`` (``serial``, ``processes`` or ``dask``)."""
+def start_workers(executor: str, *, jobs: int | None = None, scheduler: str | None = None,
+                  connect_timeout: float = 20.0) -> Workers:
+    """The :class:`Workers` of ``executor`` (``serial``, ``processes`` or ``dask``; ``connect_timeout``:
+    seconds to wait for the Dask scheduler)."""
     if executor == "serial":
         return Workers(SerialExecutor(), 1, "this process", in_process=True)
     if executor == "processes":
         return _processes(jobs)
     if executor == "dask":
-        return _dask(scheduler, jobs)
+        return _dask(scheduler, jobs, connect_timeout)
     raise ParameterError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")

@@ -56,7 +56,7 @@ def cmd_compare(args):
                 "grid": [{"cell": c.id, "mesh": c.mesh.label, "pipeline": c.pipeline.name, "point": dict(c.point),
                           "seed": c.seed, "params": dict(c.params)} for c in cells]}
         return Output(data, _grid_text(study, cells, done))
-    summary = run_study(study, output, executor=executor, jobs=args.jobs or study.run.jobs,
+    summary = run_study(study, output, executor=executor, jobs=args.jobs if args.jobs is not None else study.run.jobs,
                         scheduler=args.scheduler or study.run.scheduler,
                         worker_cache=args.worker_cache or study.run.worker_cache, retry_failed=args.retry_failed,
                         progress=not args.json)
@@ -69,8 +69,7 @@ def cmd_compare(args):
         files = _report(ResultsStore(output), output, study=study)
         data["report"] = files.to_dict()
         text.insert(0, files.text + "\n")
-        text.append(f"report: {files.html} (tables {files.markdown}, {files.csv}; "
-                    f"{len(files.figures)} figure{'s' if len(files.figures) != 1 else ''})")
+        text.append(_report_line(files))
     return Output(data, "\n".join(text), exit_code=130 if summary.interrupted else 0)
 
 
@@ -99,8 +98,12 @@ def cmd_report(args):
                              "(e.g. results/compression) or its results.jsonl")
     out_dir = Path(args.output) if args.output else store.path.parent
     files = _report(store, out_dir)
-    return Output(files.to_dict(), files.text + f"\n\nreport: {files.html} (tables {files.markdown}, {files.csv}; "
-                                                f"{len(files.figures)} figures)")
+    return Output(files.to_dict(), files.text + "\n\n" + _report_line(files))
+
+
+def _report_line(files) -> str:
+    count = len(files.figures)
+    return f"report: {files.html} (tables {files.markdown}, {files.csv}; {count} figure{'s' if count != 1 else ''})"
 
 
 def add_parsers(sub, common: argparse.ArgumentParser, fmt) -> None:

@@ -102,10 +102,17 @@ def _has_specframe() -> bool:
     return importlib.util.find_spec("specframe") is not None
 
 
+def check_jobs(jobs) -> None:
+    """``None`` (the default) or an integer ≥ 1."""
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ParameterError(f"jobs must be an integer ≥ 1 (local processes, or Dask cells at once), got {jobs!r}")
+
+
 def start_workers(executor: str, *, jobs: int | None = None, scheduler: str | None = None,
                   connect_timeout: float = 20.0) -> Workers:
     """The :class:`Workers` of ``executor`` (``serial``, ``processes`` or ``dask``; ``connect_timeout``:
     seconds to wait for the Dask scheduler)."""
+    check_jobs(jobs)
     if executor == "serial":
         return Workers(SerialExecutor(), 1, "this process", in_process=True)
     if executor == "processes":

@@ -29,8 +29,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from .config import Study
-from .executors import Workers, available_cores, start_workers
+from ..errors import ParameterError
+from .config import EXECUTORS, WORKER_CACHES, Study
+from .executors import Workers, available_cores, check_jobs, start_workers
 from .grid import Cell, expand, payload, submission_order
 from .store import ResultsStore
 
@@ -187,6 +188,11 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
     progress : bool
         A progress bar with counts and ETA on stderr (when it is a terminal).
     """
+    check_jobs(jobs)
+    if executor not in EXECUTORS:
+        raise ParameterError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")
+    if worker_cache not in WORKER_CACHES:
+        raise ParameterError(f"worker_cache must be one of {', '.join(WORKER_CACHES)}, got {worker_cache!r}")
     store = ResultsStore(output).open_for_append()
     try:
         todo, skipped = pending_cells(study, store, retry_failed=retry_failed)

@@ -66,3 +66,19 @@ def publish_section(markdown, section_title: str, text: str, log=print) -> None:
             path = Path.cwd() / path
         write_section(path, section_title, text)
         log(f"wrote the section {section_title!r} of {path}")
+
+
+def plain_table(header, rows) -> str:
+    """An aligned text table for the terminal (cells shown with ``str``)."""
+    rows = list(rows)
+    widths = [max(len(str(r[i])) for r in rows + [header]) for i in range(len(header))]
+    out = ["  ".join(str(c).ljust(w) for c, w in zip(header, widths)), "  ".join("-" * w for w in widths)]
+    out += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths)) for r in rows]
+    return "\n".join(out)
+
+
+def md_table(header, rows) -> str:
+    """A GitHub Markdown table (cells shown with ``str``)."""
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)

@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import MESHES, ROOT, cpu_model, publish_section  # noqa: E402  (benchmarks run as scripts)
+from _common import MESHES, ROOT, cpu_model, md_table, plain_table, publish_section  # noqa: E402  (benchmarks run as scripts)
 
 SECTION = "## Compression"
 IMG = ROOT / "docs" / "img" / "compression"
@@ -170,18 +170,6 @@ def reduction(e, ref):
     return 1.0 - e / ref
 
 
-def plain_table(header: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(str(r[i])) for r in rows + [header]) for i in range(len(header))]
-    out = ["  ".join(str(c).ljust(w) for c, w in zip(header, widths)),
-           "  ".join("-" * w for w in widths)]
-    out += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths)) for r in rows]
-    return "\n".join(out)
-
-
-def md_table(header: list[str], rows: list[list[str]]) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
 
 
 def show(title: str, header, rows) -> None:

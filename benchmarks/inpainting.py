@@ -62,7 +62,7 @@ from types import SimpleNamespace
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import MESHES, ROOT, cpu_model, publish_section  # noqa: E402  (benchmarks run as scripts)
+from _common import MESHES, ROOT, cpu_model, md_table, plain_table, publish_section  # noqa: E402  (benchmarks run as scripts)
 
 SECTION = "## Inpainting"
 IMG = ROOT / "docs" / "img" / "inpainting"
@@ -126,17 +126,6 @@ def fmt_s(x) -> str:
     return DASH if x is None or not np.isfinite(x) else (f"{x:.2f}" if x < 100 else f"{x:.0f}")
 
 
-def plain_table(header, rows) -> str:
-    widths = [max(len(str(r[i])) for r in list(rows) + [header]) for i in range(len(header))]
-    out = ["  ".join(str(c).ljust(w) for c, w in zip(header, widths)), "  ".join("-" * w for w in widths)]
-    out += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths)) for r in rows]
-    return "\n".join(out)
-
-
-def md_table(header, rows) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
 
 
 def show(title: str, header, rows) -> None:

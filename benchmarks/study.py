@@ -15,7 +15,11 @@ Runs (``--runs``, comma-separated, in this order by default):
   threads_per_worker=1, processes=True)`` started before (its start-up is reported apart);
 * ``processes1-blas1`` (diagnostic, not run by default): as ``processes1`` with ``OPENBLAS_NUM_THREADS=1``
   (and OMP/MKL) in the worker's environment — the runner leaves BLAS threads unlimited with one slot,
-  so this shows how much of the 1-job baseline already used the second core.
+  so this shows how much of the 1-job baseline already used the second core;
+* ``dask-notrim`` (diagnostic, not run by default): as ``dask`` without the ``MALLOC_TRIM_THRESHOLD_=65536``
+  that Dask's nannies put in their workers' environment (``distributed.nanny.pre-spawn-environ``): setting it
+  turns off glibc's dynamic mmap threshold, so every large NumPy array is a fresh ``mmap`` (page faults,
+  system time).
 
 Each run writes into a fresh temporary output folder with ``worker_cache="off"`` and ``SPECFRAME_CACHE``
 pointing at a fresh temporary folder, so that every run computes every eigenbasis (equal work). The
@@ -37,13 +41,14 @@ import os
 import platform
 import shlex
 import sys
+import shutil
 import tempfile
 import time
 from datetime import datetime, timezone
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import DOC, MESHES, cpu_model, publish_section  # noqa: E402  (benchmarks run as scripts)
+from _common import DOC, MESHES, cpu_model, md_table, plain_table, publish_section  # noqa: E402  (benchmarks run as scripts)
 
 SECTION = "## Studies"
 COMMAND = "python benchmarks/study.py"
@@ -67,9 +72,17 @@ RUNS = {
     "processes2": {"executor": "processes", "jobs": 2, "workers": 2},
     "dask": {"executor": "dask", "jobs": None, "workers": 2},
     "processes1-blas1": {"executor": "processes", "jobs": 1, "workers": 1, "blas1": True},
+    "dask-notrim": {"executor": "dask", "jobs": None, "workers": 2, "notrim": True},
 }
 DEFAULT_RUNS = "processes1,processes2,dask"
 BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+DASK_NOTE = (
+    "Dask's nannies start their workers with `MALLOC_TRIM_THRESHOLD_=65536` (`distributed.nanny.pre-spawn-environ`), "
+    "which turns off glibc's dynamic mmap threshold: large NumPy arrays are then fresh `mmap`s, hence the system "
+    "time of the Dask run and its slower cells. `python benchmarks/study.py --no-write --runs "
+    "processes2,dask,dask-notrim` measures a cluster without it (the other variables kept).")
 
 
 def study_data(quick: bool) -> dict:
@@ -88,6 +101,48 @@ def load_avg() -> str:
         return " ".join(f"{x:.2f}" for x in os.getloadavg())
     except OSError:  # pragma: no cover
         return "?"
+
+
+def machine_cpu() -> dict[str, float] | None:
+    """Seconds of CPU time of the whole machine so far (``/proc/stat``): busy, idle and steal."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+    except (OSError, IndexError):
+        return None
+    ticks = [int(x) for x in fields] + [0] * 10
+    hz = os.sysconf("SC_CLK_TCK")
+    user, nice, system, idle, iowait, irq, softirq, steal = ticks[:8]
+    return {"busy": (user + nice + system + irq + softirq) / hz, "idle": (idle + iowait) / hz, "steal": steal / hz}
+
+
+def own_cpu() -> tuple[tuple[float, float], tuple[float, float], dict[int, tuple[float, float]]]:
+    """(user, system) CPU seconds of this process, of its children already waited for, and of each live
+    descendant (``psutil``)."""
+    t = os.times()
+    alive: dict[int, tuple[float, float]] = {}
+    try:
+        import psutil
+
+        for child in psutil.Process().children(recursive=True):
+            try:
+                c = child.cpu_times()
+                alive[child.pid] = (c.user, c.system)
+            except psutil.Error:
+                pass
+    except ImportError:  # pragma: no cover - psutil comes with distributed
+        pass
+    return (t.user, t.system), (t.children_user, t.children_system), alive
+
+
+def own_cpu_delta(a, b) -> tuple[float, float]:
+    """This process tree's (user, system) CPU seconds between two :func:`own_cpu` snapshots."""
+    out = []
+    for i in (0, 1):
+        total = (b[0][i] - a[0][i]) + (b[1][i] - a[1][i])
+        total += sum(v[i] - a[2].get(pid, (0.0, 0.0))[i] for pid, v in b[2].items())
+        total -= sum(v[i] for pid, v in a[2].items() if pid not in b[2])  # reaped since: counted whole above
+        out.append(total)
+    return out[0], out[1]
 
 
 def _stamp(text: str) -> float:
@@ -115,7 +170,7 @@ class _Env:
                 os.environ[k] = v
 
 
-def run_one(name: str, study, tmp: Path, progress: bool) -> dict:
+def run_one(name: str, study, tmp: Path, progress: bool, keep: Path | None = None) -> dict:
     """One run into a fresh folder, with a fresh eigenbasis cache folder; its numbers and records."""
     from specframe.studies import ResultsStore, run_study
 
@@ -130,6 +185,7 @@ def run_one(name: str, study, tmp: Path, progress: bool) -> dict:
     cluster = None
     print(f"\n== {name}: {spec['executor']}, {spec['workers']} worker(s); load average {result['load_start']} ==",
           flush=True)
+    saved_environ = dict(os.environ)
     with _Env(**env):
         try:
             kwargs = {"executor": spec["executor"], "jobs": spec["jobs"], "worker_cache": "off",
@@ -137,22 +193,46 @@ def run_one(name: str, study, tmp: Path, progress: bool) -> dict:
             if spec["executor"] == "dask":
                 from distributed import LocalCluster
 
+                import dask
+
+                environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+                if spec.get("notrim"):
+                    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
                 t = time.perf_counter()
-                cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address=None)
+                with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                           dashboard_address=None)
                 result["startup"] = time.perf_counter() - t
-                kwargs["scheduler"] = cluster.scheduler_address
-                print(f"LocalCluster at {cluster.scheduler_address} started in {result['startup']:.2f} s", flush=True)
+                kwargs["scheduler"] = address = cluster.scheduler_address
+                print(f"LocalCluster at {address} started in {result['startup']:.2f} s", flush=True)
             begin = time.time()
+            machine0, own0 = machine_cpu(), own_cpu()
             t = time.perf_counter()
             summary = run_study(study, out, **kwargs)
             result["wall"] = time.perf_counter() - t
+            machine1, own1 = machine_cpu(), own_cpu()
             end = time.time()
         finally:
             if cluster is not None:
                 cluster.close()
-    result.update(load_end=load_avg(), description=summary.executor, ok=summary.ok, failed=summary.failed,
+                # a Nanny writes its pre-spawn-environ (MALLOC_TRIM_THRESHOLD_, OMP_NUM_THREADS, ...) into
+                # this process's environment and leaves it there: later runs' workers would inherit it
+                os.environ.clear()
+                os.environ.update(saved_environ)
+    description = summary.executor
+    if cluster is not None:
+        description = description.replace(f"at {address} ", "LocalCluster ")
+    result.update(load_end=load_avg(), description=description, ok=summary.ok, failed=summary.failed,
                   total=summary.total, failures=summary.failures)
+    # CPU time during the run_study call: ours (this process and its workers) and the rest of the machine's
+    user, system = own_cpu_delta(own0, own1)
+    result.update(cpu_ours=user + system, cpu_sys=system)
+    if machine0 and machine1:
+        d = {k: machine1[k] - machine0[k] for k in machine0}
+        result.update(cpu_others=max(0.0, d["busy"] - result["cpu_ours"]), cpu_idle=d["idle"], cpu_steal=d["steal"])
+    if keep is not None:
+        keep.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(out / "results.jsonl", keep / f"{name}.jsonl")
     records = ResultsStore(out).latest()
     result["metrics"] = {cell: r.get("metrics", {}) for cell, r in records.items()}
     result["cell_seconds"] = {cell: float(r.get("timings", {}).get("cell_seconds", 0.0)) for cell, r in records.items()}
@@ -177,7 +257,9 @@ def run_one(name: str, study, tmp: Path, progress: bool) -> dict:
           f"efficiency {100 * result['efficiency']:.0f} %; first cell started after ~{result['first_start']:.0f} s; "
           f"workers: " + ", ".join(f"pid {w['pid']}: {w['cells']} cells, {w['busy']:.1f} s busy, idle tail "
                                    f"~{w['tail']:.0f} s" for w in result["per_worker"])
-          + f"; load average {result['load_end']}", flush=True)
+          + f"; CPU s during the call: ours {result['cpu_ours']:.1f} ({result['cpu_sys']:.1f} system), others {result.get('cpu_others', float('nan')):.1f}, "
+          f"idle {result.get('cpu_idle', float('nan')):.1f}, steal {result.get('cpu_steal', float('nan')):.1f}"
+          f"; load average {result['load_end']}", flush=True)
     return result
 
 
@@ -209,26 +291,17 @@ def tables(results: list[dict]) -> tuple[list[str], list[list[str]], list[str], 
              f"{r['ok']}/{r['total']}" + (f" ({r['failed']} failed)" if r["failed"] else ""), r["identical"]]
             for r in results]
     head2 = ["run", "sum of cell s", "cell s vs 1 job", "efficiency", "cluster start s", "first cell after s",
-             "idle tail s (max)", "cells per worker", "load avg start", "load avg end"]
+             "idle tail s (max)", "cells per worker", "CPU s ours", "of which system", "CPU s others", "CPU s idle", "load avg start",
+             "load avg end"]
     rows2 = [[r["run"], fmt(r["sum_cells"]), f"{r['sum_cells'] / base_cells:.2f}×" if base_cells else "—",
               f"{100 * r['efficiency']:.0f} %", fmt(r.get("startup"), 2) if "startup" in r else "—",
               f"~{fmt(r['first_start'], 0)}", f"~{fmt(r['tail'], 0)}",
-              " + ".join(str(w["cells"]) for w in r["per_worker"]), r["load_start"], r["load_end"]]
+              " + ".join(str(w["cells"]) for w in r["per_worker"]), fmt(r["cpu_ours"]), fmt(r["cpu_sys"]), fmt(r.get("cpu_others")),
+              fmt(r.get("cpu_idle")), r["load_start"], r["load_end"]]
              for r in results]
     return head, rows, head2, rows2
 
 
-def plain_table(header: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(str(r[i])) for r in rows + [header]) for i in range(len(header))]
-    out = ["  ".join(str(c).ljust(w) for c, w in zip(header, widths)), "  ".join("-" * w for w in widths)]
-    out += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths)) for r in rows]
-    return "\n".join(out)
-
-
-def md_table(header: list[str], rows: list[list[str]]) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
 
 
 def main(argv=None) -> int:
@@ -238,6 +311,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-write", action="store_true", help=f"do not write the section {SECTION!r} of {DOC}")
     ap.add_argument("--runs", default=DEFAULT_RUNS,
                     help=f"comma-separated, from {', '.join(RUNS)} (default {DEFAULT_RUNS})")
+    ap.add_argument("--records", metavar="DIR", type=Path, help="also copy each run's results.jsonl to DIR/RUN.jsonl")
     args = ap.parse_args(argv)
     runs = [r.strip() for r in args.runs.split(",") if r.strip()]
     unknown = [r for r in runs if r not in RUNS]
@@ -267,7 +341,7 @@ def main(argv=None) -> int:
     results = []
     with tempfile.TemporaryDirectory(prefix="specframe-study-bench-") as tmp:
         for name in runs:
-            results.append(run_one(name, study, Path(tmp), progress=sys.stderr.isatty()))
+            results.append(run_one(name, study, Path(tmp), progress=sys.stderr.isatty(), keep=args.records))
     load_end = load_avg()
     compare(results)
     head, rows, head2, rows2 = tables(results)
@@ -280,23 +354,23 @@ def main(argv=None) -> int:
     import scipy
 
     try:
-        import distributed
+        from importlib.metadata import version
 
-        dask_version = f", distributed {distributed.__version__}"
-    except ImportError:  # pragma: no cover
+        dask_version = f", distributed {version('distributed')}"
+    except Exception:  # pragma: no cover - not installed
         dask_version = ""
     base = next((r["wall"] for r in results if r["run"] == "processes1"), None)
     verdicts = [f"{r['run']} {base / r['wall']:.2f}× ({'met' if base / r['wall'] >= TARGET else 'missed'})"
                 for r in results if base and r["workers"] == 2]
     names = ", ".join(Path(m.source).stem for m in study.meshes)
+    pipes = ", ".join(f"{p.name} (`{p.dictionary}`+`{p.solver}`)" for p in study.pipelines)
     ratios = ", ".join(f"{p['ratio']:g}" for p in study.points)
     text = "\n\n".join([
         SECTION,
         f"`{command}` — {started:%Y-%m-%d %H:%M} UTC; {cpu_model()}, {os.cpu_count()} cores (shared with other "
         f"jobs: timings are noisy); load average (1, 5, 15 min) {load_start} at the start, {load_end} at the end; "
         f"Python {platform.python_version()}, numpy {numpy.__version__}, scipy {scipy.__version__}{dask_version}.",
-        f"A {study.n_cells}-cell study of the compression task: {names} × KG (`mhb`+`truncation`), S-MP/MHB "
-        f"(`mhb`+`smp`), S-OMP/SGW (`sgw`+`somp`), S-OMP/SGW+MHB (`sgw_mhb`+`somp`) × Γ ∈ "
+        f"The study: {study.n_cells} cells of the compression task, {names} × {pipes} × Γ ∈ "
         f"{{{ratios}}}; patches of {PARAMS['patch_size']} vertices, "
         f"{PARAMS['bits']} bits, no smoothing, no Hausdorff distance. Each run goes to a fresh output folder with "
         "`worker_cache=\"off\"` and a fresh `SPECFRAME_CACHE`, so that all do the same work. **wall s**: the "
@@ -307,10 +381,12 @@ def main(argv=None) -> int:
         "**sum of cell s**: Σ `timings.cell_seconds` (each cell's own time in its worker); **cell s vs 1 job**: "
         "that sum relative to the 1-job run (how much slower a cell runs when two run at once); **efficiency**: "
         "sum / (workers × wall); **first cell after** and **idle tail** (the longest time a worker had nothing "
-        "left to do at the end) come from the records' timestamps (1 s resolution).",
+        "left to do at the end) come from the records' timestamps (1 s resolution); **CPU s** during the "
+        "`run_study` call (out of 2 cores × wall): **ours** = this process and its workers (`os.times`, `psutil`), "
+        "**others** = the rest of the machine's busy time (`/proc/stat`), **idle** = no one's.",
         md_table(head2, rows2),
         f"Target ≥ {TARGET}× with 2 workers: " + ("; ".join(verdicts) if verdicts else "not measured") + ".",
-    ]) + "\n"
+    ] + ([DASK_NOTE] if any(r["executor"] == "dask" for r in results) else [])) + "\n"
     write = not (args.no_write or args.quick)
     if args.quick and not args.no_write:
         print("--quick: the docs are not written")

@@ -443,6 +443,9 @@ def test_dask_local_cluster_runs_a_study_through_the_same_code_path(tmp_path):
     got, want = _records_by_cell(tmp_path / "dask"), _records_by_cell(tmp_path / "reference")
     assert {c: r["metrics"] for c, r in got.items()} == {c: r["metrics"] for c, r in want.items()}
     assert {r["pid"] for r in got.values()} != {os.getpid()}  # ran in the worker process
+    from specframe.studies.executors import available_cores
+
+    assert {r["blas_threads"] for r in got.values()} == {max(1, available_cores() // 2)}  # the worker's cores / threads
 
 
 def test_dask_executor_errors_are_clear():

@@ -12,7 +12,7 @@ Guarantees
 * **Bounded.** At most ``2 × slots`` cells are submitted at a time.
 * **Threads.** With more than one cell at a time, each cell runs with ``cores // slots`` BLAS
   threads (at least one): oversubscribed BLAS threads were measured 10–25× slower on this kind of
-  machine.
+  machine. On Dask each worker computes it from its own machine's cores and its own threads.
 """
 
 from __future__ import annotations
@@ -72,6 +72,20 @@ def _error(exc: BaseException) -> dict[str, str]:
             "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))}
 
 
+def _blas_threads(setting: "int | str | None") -> int | None:
+    """The BLAS threads of a cell: a number, ``None`` (no limit), or ``"per_worker"``: this machine's
+    cores over the cells it runs at once (a Dask worker's threads), computed where the cell runs."""
+    if setting != "per_worker":
+        return setting
+    try:
+        from distributed import get_worker
+
+        threads = get_worker().state.nthreads
+    except (ImportError, ValueError, AttributeError):
+        return 1
+    return max(1, available_cores() // max(1, threads))
+
+
 def run_cell(job: dict[str, Any]) -> dict[str, Any]:
     """Run one cell described by ``job`` (:func:`~specframe.studies.grid.payload`); return its record.
 
@@ -90,7 +104,8 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
         if job.get("worker_cache", "shared") != "shared":
             _apply_worker_cache(job["worker_cache"])
         record["versions"] = _versions(job["task"], job["pipeline_config"])
-        with threadpool_limits(limits=job.get("blas_threads")):
+        record["blas_threads"] = _blas_threads(job.get("blas_threads"))
+        with threadpool_limits(limits=record["blas_threads"]):
             mesh = MeshRef(job["mesh"], job["mesh_source"], "", bool(job.get("merge_vertices"))).load()
             task = registry.create("task", job["task"], **job["params"])
             pipe = job["pipeline_config"]
@@ -201,7 +216,10 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
         if todo:
             workers = start_workers(executor, jobs=jobs, scheduler=scheduler)
             summary.executor = workers.description
-            blas = None if workers.slots == 1 else max(1, available_cores() // workers.slots)
+            if workers.client is not None:
+                blas: int | str | None = "per_worker"  # the workers' machines decide, not this one
+            else:
+                blas = None if workers.slots == 1 else max(1, available_cores() // workers.slots)
             cache = "shared" if workers.in_process else worker_cache
             jobs_of = [payload(c, study, blas_threads=blas, worker_cache=cache) for c in todo]
             bar = _progress(len(todo), study.name, progress)

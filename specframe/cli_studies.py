@@ -80,9 +80,9 @@ def _report(store, out_dir: Path, *, study=None):
     from .studies.report import write_report
 
     records = store.records()
-    if study is not None:
-        ids = {c.id for c in expand(study)}
-        records = [r for r in records if r.get("cell") in ids]
+    if study is not None:  # the study's cells, in its order (meshes and pipelines as listed)
+        order = {c.id: i for i, c in enumerate(expand(study))}
+        records = sorted((r for r in records if r.get("cell") in order), key=lambda r: order[r["cell"]])
     settings = report_settings(records, metrics=study.metrics if study is not None else None)
     return write_report(records, out_dir, **settings)
 

@@ -489,6 +489,16 @@ def test_compare_runs_reports_and_report_rebuilds(tmp_path, capsys):
     assert "S-OMP/SGW+MHB" in text and "combined_error" in text
     for name in ("table.csv", "table.md", "report.html", "times.png", "curve-0-bpv-combined_error.png"):
         assert (out / name).is_file(), name
+    import csv
+
+    lines = (out / "results.jsonl").read_text().splitlines(keepends=True)
+    (out / "results.jsonl").write_text("".join(reversed(lines)))  # as if the cells had finished backwards
+    assert run_cli("compare", str(config), "-o", str(out), "--executor", "serial") == 0
+    assert "0 done now, 8 already in the store" in capsys.readouterr().out
+    with open(out / "table.csv", newline="") as f:
+        rows = [(r["mesh"], r["pipeline"], float(r["ratio"])) for r in csv.DictReader(f)]
+    assert rows == [(m, p, r) for m in ("icosphere:subdivisions=2", "torus") for p in ("KG", "S-OMP/SGW+MHB")
+                    for r in (0.1, 0.3)]  # the study's order, whatever order the cells finished in
     (out / "report.html").unlink()
     assert run_cli("report", str(out), "-o", str(tmp_path / "again")) == 0
     assert (tmp_path / "again" / "report.html").is_file()

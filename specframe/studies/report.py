@@ -125,6 +125,16 @@ def swept_names(points: Iterable[Mapping[str, Any]]) -> list[str]:
     return list(names)
 
 
+def _point_order(key: str) -> tuple:
+    """A sort key of a :func:`point_key`: by name, numbers numerically, other values as text."""
+    def value(v: Any) -> tuple:
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return (0, float(v), "")
+        return (1, 0.0, str(v))
+
+    return tuple((name, value(v)) for name, v in sorted(json.loads(key).items()))
+
+
 def _first_seen(values: Iterable[Any]) -> dict[Any, int]:
     """``value -> index`` of first appearance."""
     order: dict[Any, int] = {}
@@ -185,7 +195,8 @@ def mean_std(values: Iterable[Any]) -> tuple[float, float]:
 def group_records(records: Iterable[Mapping[str, Any]]) -> dict[tuple[str, str, str], list[dict]]:
     """The latest records grouped by ``(mesh, pipeline, point_key(point))``, in row order.
 
-    Row order: meshes, then pipelines, then sweep points, each in first-seen order.
+    Row order: meshes and pipelines in first-seen order, then sweep points by value (numbers
+    numerically, then anything else as text).
     """
     latest = latest_records(records)
     groups: dict[tuple[str, str, str], list[dict]] = {}
@@ -194,8 +205,7 @@ def group_records(records: Iterable[Mapping[str, Any]]) -> dict[tuple[str, str, 
         groups.setdefault(key, []).append(record)
     meshes = _first_seen(k[0] for k in groups)
     pipelines = _first_seen(k[1] for k in groups)
-    points = _first_seen(k[2] for k in groups)
-    ordered = sorted(groups, key=lambda k: (meshes[k[0]], pipelines[k[1]], points[k[2]]))
+    ordered = sorted(groups, key=lambda k: (meshes[k[0]], pipelines[k[1]], _point_order(k[2])))
     return {k: groups[k] for k in ordered}
 
 
@@ -224,7 +234,7 @@ def summarize(records: Iterable[Mapping[str, Any]], metrics: Sequence[str]) -> l
     Returns
     -------
     list of Row
-        Meshes, pipelines and points in first-seen order.
+        Meshes and pipelines in first-seen order, sweep points by value.
     """
     return [summarize_group(group, metrics) for group in group_records(records).values()]
 

@@ -21,8 +21,16 @@ from specframe.studies import (ResultsStore, StoreError, StudyConfigError, expan
                                run_study)
 from specframe.studies.grid import payload
 from specframe.studies.runner import run_cell
+from specframe.tasks.study_tasks import CompressionTask, InpaintingTask
+from specframe.testing import parametrize_with_checks
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@parametrize_with_checks([CompressionTask(), CompressionTask(ratio=0.5, smoothing=0.0, hausdorff=False),
+                          InpaintingTask(), InpaintingTask(missing=0.5, method="lsm")])
+def test_builtin_tasks_conform(component, check):
+    check(component)
 
 SMALL = """
 [study]

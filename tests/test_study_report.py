@@ -359,3 +359,12 @@ def test_headless_browser_loads_every_figure(report, tmp_path):
     match = re.search(r'<div id="sf-loaded">(\d+)/(\d+)</div>', done.stdout)
     assert match, f"no count in the dumped DOM (rc {done.returncode}): {done.stderr[-2000:]}"
     assert int(match.group(1)) == int(match.group(2)) == len(report.figures)
+
+
+def test_time_bars_get_a_log_axis_when_times_span_orders_of_magnitude():
+    def row(pipeline, seconds):
+        return rp.Row(mesh="m", pipeline=pipeline, point={}, n=1, failed=0, seconds_mean=seconds, seconds_std=0.0)
+
+    spread = rp.times_figure([row("baseline", 0.005), row("solver", 12.0)])
+    close = rp.times_figure([row("baseline", 1.0), row("solver", 12.0)])
+    assert spread.axes[0].get_yscale() == "log" and close.axes[0].get_yscale() == "linear"

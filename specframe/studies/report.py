@@ -634,9 +634,14 @@ def pooled_seconds(rows: Sequence[Row]) -> dict[str, dict[str, tuple[float, floa
     return pooled
 
 
+#: Mean times spanning more than this factor get a log axis.
+LOG_TIME_SPAN = 100.0
+
+
 def times_figure(rows: Sequence[Row]):
     """Grouped bars of the mean seconds per cell: one group per mesh, one bar per pipeline, the
-    std as error bars (:func:`pooled_seconds`). ``None`` when no row has a time."""
+    std as error bars (:func:`pooled_seconds`); a log axis when the means span more than
+    :data:`LOG_TIME_SPAN`. ``None`` when no row has a time."""
     pooled = pooled_seconds(rows)
     if not pooled:
         return None
@@ -652,6 +657,10 @@ def times_figure(rows: Sequence[Row]):
         ax.bar(centers + (j - (len(pipelines) - 1) / 2) * width, [v[0] for v in values], width,
                yerr=[v[1] for v in values], capsize=3, label=pipeline, color=styles[pipeline]["color"])
     ax.set_xticks(centers, meshes)
+    means = np.array([v[0] for pipes in pooled.values() for v in pipes.values()], dtype=np.float64)
+    means = means[np.isfinite(means) & (means > 0)]
+    if means.size and means.max() > LOG_TIME_SPAN * means.min():
+        ax.set_yscale("log")  # a baseline in milliseconds next to a solver in seconds: both stay visible
     ax.set_ylabel("seconds per cell")
     ax.set_title("Mean time per cell (± std over sweep points and repeats)", fontsize=10)
     ax.grid(True, axis="y", alpha=0.3)

@@ -80,9 +80,9 @@ def _report(store, out_dir: Path, *, study=None):
     from .studies.report import write_report
 
     records = store.records()
-    if study is not None:  # the study's cells, in its order (meshes and pipelines as listed)
-        order = {c.id: i for i, c in enumerate(expand(study))}
-        records = sorted((r for r in records if r.get("cell") in order), key=lambda r: order[r["cell"]])
+    if study is not None:  # the study's current cells, in its current order
+        order = {c.id: c.index for c in expand(study)}
+        records = [{**r, "index": order[r["cell"]]} for r in records if r.get("cell") in order]
     settings = report_settings(records, metrics=study.metrics if study is not None else None)
     return write_report(records, out_dir, **settings)
 

@@ -510,6 +510,8 @@ def test_compare_runs_reports_and_report_rebuilds(tmp_path, capsys):
     (out / "report.html").unlink()
     assert run_cli("report", str(out), "-o", str(tmp_path / "again")) == 0
     assert (tmp_path / "again" / "report.html").is_file()
+    with open(tmp_path / "again" / "table.csv", newline="") as f:  # without the study file: the records' index
+        assert [(r["mesh"], r["pipeline"], float(r["ratio"])) for r in csv.DictReader(f)] == rows
     assert run_cli("report", str(tmp_path / "nothing")) == 1
     assert "no results store" in capsys.readouterr().err
 

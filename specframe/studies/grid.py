@@ -29,6 +29,7 @@ class Cell:
     params: Mapping[str, Any]
     repeat: int
     seed: int
+    index: int = 0
 
     def describe(self) -> str:
         point = ", ".join(f"{k}={v}" for k, v in self.point.items())
@@ -46,7 +47,8 @@ def _task_defaults(task: str) -> dict[str, Any]:
 
 
 def expand(study: Study) -> list[Cell]:
-    """Every cell of ``study``, meshes outermost, then pipelines, sweep points and repeats."""
+    """Every cell of ``study``, meshes outermost, then pipelines, sweep points and repeats
+    (``Cell.index``: the position in that order, which reports follow)."""
     defaults = _task_defaults(study.task)
     cells = []
     for mesh in study.meshes:
@@ -58,7 +60,7 @@ def expand(study: Study) -> list[Cell]:
                 for repeat, seed in enumerate(study.seeds):
                     key = {"task": study.task, "mesh": mesh.identity, "merge_vertices": mesh.merge_vertices,
                            "pipeline": {"name": at.name, **at.to_dict()}, "params": params, "seed": seed}
-                    cells.append(Cell(digest(key), mesh, at, dict(point), params, repeat, seed))
+                    cells.append(Cell(digest(key), mesh, at, dict(point), params, repeat, seed, len(cells)))
     return cells
 
 
@@ -82,5 +84,5 @@ def payload(cell: Cell, study: Study, *, blas_threads: int | None, worker_cache:
         "task": study.task, "mesh": cell.mesh.label, "mesh_source": cell.mesh.source,
         "merge_vertices": cell.mesh.merge_vertices, "pipeline": cell.pipeline.name,
         "pipeline_config": cell.pipeline.to_dict(), "point": dict(cell.point), "params": dict(cell.params),
-        "repeat": cell.repeat, "seed": cell.seed, "blas_threads": blas_threads, "worker_cache": worker_cache,
+        "repeat": cell.repeat, "seed": cell.seed, "index": cell.index, "blas_threads": blas_threads, "worker_cache": worker_cache,
     }

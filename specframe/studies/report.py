@@ -125,6 +125,12 @@ def swept_names(points: Iterable[Mapping[str, Any]]) -> list[str]:
     return list(names)
 
 
+def _grid_index(record: Mapping[str, Any]) -> float:
+    """The record's position in its study's grid (``index``), or +inf without one."""
+    index = record.get("index")
+    return float(index) if isinstance(index, int) and not isinstance(index, bool) else math.inf
+
+
 def _point_order(key: str) -> tuple:
     """A sort key of a :func:`point_key`: by name, numbers numerically, other values as text."""
     def value(v: Any) -> tuple:
@@ -195,10 +201,12 @@ def mean_std(values: Iterable[Any]) -> tuple[float, float]:
 def group_records(records: Iterable[Mapping[str, Any]]) -> dict[tuple[str, str, str], list[dict]]:
     """The latest records grouped by ``(mesh, pipeline, point_key(point))``, in row order.
 
-    Row order: meshes and pipelines in first-seen order, then sweep points by value (numbers
-    numerically, then anything else as text).
+    Row order: meshes and pipelines in first-seen order (records sorted by their ``index`` in the
+    study's grid when they have one), then sweep points by value (numbers numerically, then
+    anything else as text).
     """
-    latest = latest_records(records)
+    # the study's order where records carry it (``index``), else the order written
+    latest = sorted(latest_records(records), key=_grid_index)
     groups: dict[tuple[str, str, str], list[dict]] = {}
     for record in latest:
         key = (str(record.get("mesh", "?")), str(record.get("pipeline", "?")), point_key(record.get("point")))

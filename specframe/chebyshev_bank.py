@@ -32,8 +32,8 @@ How the polynomials are applied (all filters of a bank share one recurrence on
 * ``adjoint``: Clenshaw's recurrence ``b_k = w_k + 2X b_{k+1} − b_{k+2}`` with the vector coefficients
   ``w_k = Σ_j c_{j,k} U_j`` (one GEMM per block of 32 orders): one pass on an ``(n, c)`` block,
   whatever the number of filters.
-* BLAS is limited to one thread during the recurrences (threadpoolctl, if installed): the products
-  are skinny and memory-bound, and on a loaded 2-core machine multithreaded OpenBLAS made the block
+* BLAS runs at the library's policy during the recurrences (:mod:`specframe.threads`: one thread
+  unless configured): the products are skinny and memory-bound, and on a loaded 2-core machine multithreaded OpenBLAS made the block
   GEMM 30× slower (15 ms instead of 0.5 ms for 6×32 @ 32×8709).
 * With a deflated band above ``λ = 0`` (``a > 0``) the Chebyshev polynomials grow fast below ``a``
   (``|T_k| ~ ρᵏ`` at the image of ``λ = 0``), so the band is projected out of the input, of the
@@ -45,7 +45,6 @@ How the polynomials are applied (all filters of a bank share one recurrence on
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 from typing import Any
@@ -58,6 +57,7 @@ from scipy.linalg import blas as _blas
 from .chebyshev import DEFAULT_MAX_ORDER, DEFAULT_TOL, ChebyshevFit, _fit_kernels
 from .errors import ParameterError
 from .filters import FilterBank, _as_bank, _check_tol, _eval_filter, _finite_positive, _int_param
+from .threads import limited_blas, single_thread_blas  # noqa: F401  (single_thread_blas: re-exported)
 
 try:  # accumulate Y += A X in place (what ``A @ X`` calls, without the allocation)
     from scipy.sparse._sparsetools import csr_matvecs as _csr_matvecs
@@ -72,26 +72,6 @@ _BLOCK_BYTES = 64 * 2**20
 _GROWTH_LIMIT = 1e3
 
 _GEMM_OK: dict[Any, bool] = {}
-_BLAS_CONTROLLER: Any = None
-
-
-def single_thread_blas():
-    """A context limiting BLAS to one thread (threadpoolctl, if installed; else it does nothing).
-
-    What the recurrences run under (module docstring); also what tests and benchmarks want on busy
-    shared cores, where OpenBLAS's spinning threads are far slower than one.
-    """
-    global _BLAS_CONTROLLER
-    if _BLAS_CONTROLLER is None:
-        try:
-            from threadpoolctl import ThreadpoolController
-
-            _BLAS_CONTROLLER = ThreadpoolController()
-        except Exception:  # pragma: no cover - threadpoolctl absent
-            _BLAS_CONTROLLER = False
-    if _BLAS_CONTROLLER is False:  # pragma: no cover
-        return contextlib.nullcontext()
-    return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
 
 
 def _gemm_accumulate(out: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
@@ -528,7 +508,7 @@ class ChebyshevFilterBank:
         """``p_j(L) R`` (R already M-orthogonal to the band): ``(J, n, c)``, projected if the band needs it."""
         rec = self._rec(dtype)[0]
         project = self._projector(dtype)
-        with single_thread_blas():
+        with limited_blas():
             out = rec.forward(coeffs, R, project, self.project_every)
         if project is not None:
             for Y in out:
@@ -567,7 +547,7 @@ class ChebyshevFilterBank:
                 k, c = self.band.k, C.shape[2]
                 low = self.band.expand(Z.reshape(k, J * c), dt).reshape(self.n, J, c)
                 C = np.ascontiguousarray(C - low.transpose(1, 0, 2))
-        with single_thread_blas():
+        with limited_blas():
             y = rec.clenshaw(coeffs, C, project, self.project_every)
         if self.band is not None:
             y = self.band.project_out(y, dt) + self.band._gather(Z, dt)

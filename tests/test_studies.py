@@ -360,7 +360,7 @@ def test_a_plugin_task_runs_in_a_study_and_passes_conformance():
         study = parse_study({"study": {"task": "mean_edge_test"}, "meshes": {"generated": ["gen:cube"]},
                              "pipelines": [{"name": "plain"}, {"name": "broken", "params": {"fail": True}}],
                              "sweep": {"scale": [1.0, 2.0]}})
-        records = [run_cell(payload(c, study, blas_threads=None, worker_cache="shared")) for c in expand(study)]
+        records = [run_cell(payload(c, study, core_share=None, worker_cache="shared")) for c in expand(study)]
     finally:
         registry.registry_for("task").unregister("mean_edge_test")
     ok = sorted(r["metrics"]["mean_edge"] for r in records if r["status"] == "ok")
@@ -451,9 +451,19 @@ def test_dask_local_cluster_runs_a_study_through_the_same_code_path(tmp_path):
     got, want = _records_by_cell(tmp_path / "dask"), _records_by_cell(tmp_path / "reference")
     assert {c: r["metrics"] for c, r in got.items()} == {c: r["metrics"] for c, r in want.items()}
     assert {r["pid"] for r in got.values()} != {os.getpid()}  # ran in the worker process
-    from specframe.studies.executors import available_cores
+    assert {r["blas_threads"] for r in got.values()} == {1}  # the library's policy, as in every executor
 
-    assert {r["blas_threads"] for r in got.values()} == {max(1, available_cores() // 2)}  # the worker's cores / threads
+
+def test_a_cells_blas_threads_are_the_policy_within_its_share_of_the_cores(monkeypatch):
+    from specframe import threads
+    from specframe.studies.runner import cell_blas_threads
+
+    monkeypatch.delenv(threads.ENV, raising=False)
+    assert [cell_blas_threads(s) for s in (None, 1, 4)] == [1, 1, 1]  # default: one thread everywhere
+    monkeypatch.setenv(threads.ENV, "all")
+    assert [cell_blas_threads(s) for s in (None, 1, 4)] == [None, 1, 4]  # no policy: the share decides
+    monkeypatch.setenv(threads.ENV, "3")
+    assert [cell_blas_threads(s) for s in (None, 1, 4)] == [3, 1, 3]
 
 
 def test_dask_executor_errors_are_clear():

@@ -77,12 +77,13 @@ def submission_order(cells: list[Cell]) -> list[Cell]:
     return sorted(cells, key=size, reverse=True)
 
 
-def payload(cell: Cell, study: Study, *, blas_threads: int | None, worker_cache: str) -> dict[str, Any]:
+def payload(cell: Cell, study: Study, *, core_share: "int | str | None", worker_cache: str) -> dict[str, Any]:
     """What a worker needs to run ``cell`` (plain JSON-compatible data; no objects cross processes)."""
     return {
         "schema": RECORD_SCHEMA, "cell": cell.id, "study": study.name, "config_hash": study.config_hash,
         "task": study.task, "mesh": cell.mesh.label, "mesh_source": cell.mesh.source,
         "merge_vertices": cell.mesh.merge_vertices, "pipeline": cell.pipeline.name,
         "pipeline_config": cell.pipeline.to_dict(), "point": dict(cell.point), "params": dict(cell.params),
-        "repeat": cell.repeat, "seed": cell.seed, "index": cell.index, "blas_threads": blas_threads, "worker_cache": worker_cache,
+        "repeat": cell.repeat, "seed": cell.seed, "index": cell.index, "core_share": core_share,
+        "worker_cache": worker_cache,
     }

@@ -10,9 +10,11 @@ Guarantees
   restarted and the cells it was running are retried once; a cell that breaks it twice is recorded
   as failed.
 * **Bounded.** At most ``2 × slots`` cells are submitted at a time.
-* **Threads.** With more than one cell at a time, each cell runs with ``cores // slots`` BLAS
-  threads (at least one): oversubscribed BLAS threads were measured 10–25× slower on this kind of
-  machine. On Dask each worker computes it from its own machine's cores and its own threads.
+* **Threads.** A cell runs with the library's BLAS policy (:mod:`specframe.threads`: one thread
+  unless ``SPECFRAME_BLAS_THREADS`` says otherwise), never above its share of the cores (``cores //
+  slots`` locally; on Dask, each worker's cores over its threads): oversubscribed BLAS threads were
+  measured 10–25× slower on this kind of machine, and with the same count everywhere a cell's
+  metrics do not depend on the executor that ran it.
 """
 
 from __future__ import annotations
@@ -72,9 +74,9 @@ def _error(exc: BaseException) -> dict[str, str]:
             "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))}
 
 
-def _blas_threads(setting: "int | str | None") -> int | None:
-    """The BLAS threads of a cell: a number, ``None`` (no limit), or ``"per_worker"``: this machine's
-    cores over the cells it runs at once (a Dask worker's threads), computed where the cell runs."""
+def _core_share(setting: "int | str | None") -> int | None:
+    """A cell's share of its machine's cores: a number, ``None`` (the machine is its own), or
+    ``"per_worker"``: this machine's cores over the cells this Dask worker runs at once."""
     if setting != "per_worker":
         return setting
     try:
@@ -86,17 +88,28 @@ def _blas_threads(setting: "int | str | None") -> int | None:
     return max(1, available_cores() // max(1, threads))
 
 
+def cell_blas_threads(share: int | None) -> int | None:
+    """The BLAS threads of a whole cell: the library's policy (:mod:`specframe.threads`; one by
+    default), never above the cell's share of the cores. The same in every executor by default, so a
+    cell's metrics do not depend on where it ran."""
+    from ..threads import policy_blas_threads
+
+    policy = policy_blas_threads()
+    if share is None:
+        return policy
+    return share if policy is None else min(policy, share)
+
+
 def run_cell(job: dict[str, Any]) -> dict[str, Any]:
     """Run one cell described by ``job`` (:func:`~specframe.studies.grid.payload`); return its record.
 
     Never raises for a failure of the task: the record then has ``status = "error"`` and the error.
     """
-    from threadpoolctl import threadpool_limits
-
     from .. import registry
+    from ..threads import blas_policy, blas_threads
     from .config import MeshRef
 
-    record = {k: v for k, v in job.items() if k not in ("blas_threads", "worker_cache", "merge_vertices")}
+    record = {k: v for k, v in job.items() if k not in ("core_share", "worker_cache", "merge_vertices")}
     record.update(host=socket.gethostname(), pid=os.getpid(), started=_now(), metrics={}, timings={}, info={},
                   error=None)
     start = time.perf_counter()
@@ -104,8 +117,8 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
         if job.get("worker_cache", "shared") != "shared":
             _apply_worker_cache(job["worker_cache"])
         record["versions"] = _versions(job["task"], job["pipeline_config"])
-        record["blas_threads"] = _blas_threads(job.get("blas_threads"))
-        with threadpool_limits(limits=record["blas_threads"]):
+        limit = record["blas_threads"] = cell_blas_threads(_core_share(job.get("core_share")))
+        with blas_threads(limit), blas_policy(limit):
             mesh = MeshRef(job["mesh"], job["mesh_source"], "", bool(job.get("merge_vertices"))).load()
             task = registry.create("task", job["task"], **job["params"])
             pipe = job["pipeline_config"]
@@ -124,7 +137,7 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
 
 def failure_record(job: dict[str, Any], exc: BaseException, why: str) -> dict[str, Any]:
     """The record of a cell whose worker never returned (the executor raised)."""
-    record = {k: v for k, v in job.items() if k not in ("blas_threads", "worker_cache", "merge_vertices")}
+    record = {k: v for k, v in job.items() if k not in ("core_share", "worker_cache", "merge_vertices")}
     error = _error(exc)
     error["message"] = f"{why}: {error['message']}" if error["message"] else why
     record.update(status="error", error=error, metrics={}, timings={}, info={}, host=socket.gethostname(),
@@ -217,11 +230,11 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
             workers = start_workers(executor, jobs=jobs, scheduler=scheduler)
             summary.executor = workers.description
             if workers.client is not None:
-                blas: int | str | None = "per_worker"  # the workers' machines decide, not this one
+                share: int | str | None = "per_worker"  # the workers' machines decide, not this one
             else:
-                blas = None if workers.slots == 1 else max(1, available_cores() // workers.slots)
+                share = None if workers.slots == 1 else max(1, available_cores() // workers.slots)
             cache = "shared" if workers.in_process else worker_cache
-            jobs_of = [payload(c, study, blas_threads=blas, worker_cache=cache) for c in todo]
+            jobs_of = [payload(c, study, core_share=share, worker_cache=cache) for c in todo]
             bar = _progress(len(todo), study.name, progress)
             try:
                 _drive(workers, executor, jobs, scheduler, jobs_of, store, summary, bar)

@@ -247,12 +247,12 @@ def _progress_bar(total: int, desc: str, enabled: bool):
 
 
 def _call(job):
-    """``fn(*args)`` with BLAS on one thread: a patch's work is many small dense operations, which
-    OpenBLAS threads slow down 10-100× on a busy machine; parallelism comes from ``jobs`` instead."""
+    """``fn(*args)`` under the library's BLAS policy (:mod:`specframe.threads`; one thread unless
+    configured): a patch's work is many small dense operations; parallelism comes from ``jobs``."""
     fn, args = job
-    from ..kernels import single_thread_blas
+    from ..threads import limited_blas
 
-    with single_thread_blas():
+    with limited_blas():
         return fn(*args)
 
 

@@ -161,10 +161,10 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
             raise ParameterError(f"channels='joint' needs a solver with one support for x, y, z; {solver!r} codes "
                                  "each channel on its own (use somp, smp, sormp, or l1)")
     sol = registry.create("solver", solver, **sparams)
-    from ..kernels import single_thread_blas
+    from ..threads import limited_blas
 
-    # One BLAS thread: the solvers' many (n × k)-by-(k × 3) products are memory bound, and OpenBLAS's
-    # threads made them 10-25× slower on a busy 2-core machine (l1 on the cow: 81 s against 3-6 s).
+    # The library's BLAS policy (one thread unless configured): the solvers' many (n × k)-by-(k × 3)
+    # products are memory bound, and OpenBLAS's threads made them 10-25× slower on a busy 2-core machine.
     # Vertices no face uses carry no connectivity: each would be a zero eigenvalue of the graph
     # Laplacian taking an atom of the dictionary. The dictionary lives on the used vertices only.
     used = np.zeros(mesh.n_vertices, dtype=bool)
@@ -175,7 +175,7 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
                              "mark it known or remove the vertices no face uses")
     index = np.cumsum(used) - 1
     faces = index[np.asarray(mesh.faces)]
-    with single_thread_blas():
+    with limited_blas():
         t0 = time.perf_counter()
         shape = Shape(Mesh(np.zeros((int(used.sum()), 3)), faces), cache=cache)
         atoms = dic.build(shape)

@@ -26,7 +26,7 @@ Fixtures
 ``single_thread_blas``
     BLAS limited to one thread for the test (threadpoolctl; nothing when it is not installed).
     OpenBLAS's spinning threads are far slower on busy shared cores. For a whole module or session,
-    use the context manager :func:`specframe.kernels.single_thread_blas` in a fixture of that scope.
+    use the context manager :func:`specframe.threads.single_thread_blas` in a fixture of that scope.
 ``private_cache_dir`` (session)
     Points ``SPECFRAME_CACHE`` at a fresh temporary folder (and resets the process-wide cache) until
     the session ends, so tests never touch the user's cache; gives the folder. To apply it to a
@@ -155,7 +155,7 @@ def shared_mesh(meshes_dir):
 @pytest.fixture
 def single_thread_blas():
     """BLAS single-threaded for the test (threadpoolctl, if installed)."""
-    from ..kernels import single_thread_blas as limit
+    from ..threads import single_thread_blas as limit
 
     with limit():
         yield

@@ -40,14 +40,14 @@ REFRESH_RTOL = 1e-6
 
 
 def small_ops():
-    """A context in which BLAS runs single-threaded: the per-step bookkeeping of a pursuit (triangular
+    """A context in which BLAS runs at the library's policy (single-threaded by default): the per-step bookkeeping of a pursuit (triangular
     solves of size k, products with the k selected atoms) never gains from threads, and with OpenBLAS
     on a busy machine every threaded small call can wait for a core (10-50× slower measured on the
     project's two shared cores). The products with the whole dictionary keep the caller's setting.
-    A no-op when threadpoolctl is not installed."""
-    from specframe.kernels import single_thread_blas  # here: importing the plugin stays light
+    The count is the library's policy (:mod:`specframe.threads`: one unless configured)."""
+    from specframe.threads import limited_blas  # here: importing the plugin stays light
 
-    return single_thread_blas()
+    return limited_blas()
 
 
 def resolve_budget(n_atoms: int | None, tol: float | None, m: int, n_rows: int) -> int:

@@ -84,9 +84,9 @@ class GaugedLaplacianSolver:
         if self._lu is not None:
             # SuperLU's multi-right-hand-side solve makes many tiny BLAS calls; multi-threaded OpenBLAS makes
             # them ~3-10x slower (measured: 642 vertices 0.95 s → 0.085 s, 2,562 vertices 3.4 s → 1.3 s).
-            from specframe.kernels import single_thread_blas
+            from specframe.threads import limited_blas
 
-            with single_thread_blas():
+            with limited_blas():
                 out[self.keep] = self._lu.solve(np.ascontiguousarray(rhs[self.keep]))
         return self.project(out)
 

@@ -46,6 +46,7 @@ suggestion for a close misspelling.
 from __future__ import annotations
 
 import difflib
+import functools
 import glob
 import hashlib
 import inspect
@@ -180,10 +181,6 @@ class Study:
     def n_cells(self) -> int:
         return len(self.meshes) * len(self.pipelines) * len(self.points) * len(self.seeds)
 
-    @property
-    def swept(self) -> tuple[str, ...]:
-        return tuple(self.points[0]) if self.points else ()
-
     def normalized(self) -> dict[str, Any]:
         """The study as plain data (what :attr:`config_hash` hashes)."""
         return {
@@ -194,7 +191,7 @@ class Study:
             "params": dict(self.params), "points": [dict(p) for p in self.points], "seeds": list(self.seeds),
         }
 
-    @property
+    @functools.cached_property
     def config_hash(self) -> str:
         return digest(self.normalized())
 

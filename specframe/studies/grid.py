@@ -31,11 +31,6 @@ class Cell:
     seed: int
     index: int = 0
 
-    def describe(self) -> str:
-        point = ", ".join(f"{k}={v}" for k, v in self.point.items())
-        return f"{self.mesh.label} × {self.pipeline.name}" + (f" [{point}]" if point else "") + \
-               f" (repeat {self.repeat}, seed {self.seed})"
-
 
 def _task_defaults(task: str) -> dict[str, Any]:
     import inspect

@@ -549,3 +549,68 @@ def test_the_task_example_of_the_plugin_guide_works(tmp_path):
     spec.loader.exec_module(module)
     check_component(module.SpectralGap)
     assert module.SpectralGap().run(shapes.from_spec("gen:torus")).metrics["lambda2"] > 0
+
+
+class _BreakingExecutor:
+    """Stands in for a process pool whose worker dies while running the cells in ``poison``."""
+
+    def __init__(self, poison: set[str], log: list[str], error: type[Exception] | None = None):
+        self.poison, self.log, self.error = poison, log, error
+
+    def submit(self, fn, job):
+        import concurrent.futures as cf
+        from concurrent.futures.process import BrokenProcessPool
+
+        future = cf.Future()
+        self.log.append(job["cell"])
+        if job["cell"] in self.poison:
+            future.set_exception((self.error or BrokenProcessPool)("a worker died"))
+        else:
+            future.set_result(fn(job))
+        return future
+
+    def shutdown(self, wait=True, cancel_futures=False):
+        pass
+
+
+@pytest.mark.parametrize("always", [False, True])
+def test_a_dead_worker_restarts_the_pool_and_its_cell_is_retried_once(tmp_path, monkeypatch, always):
+    from specframe.studies import runner
+    from specframe.studies.executors import Workers
+
+    study = load_study(write(tmp_path / "small.toml", SMALL))
+    victim = expand(study)[3].id
+    log: list[str] = []
+    pools = []
+
+    def fake_start(executor, *, jobs=None, scheduler=None, connect_timeout=20.0):
+        # the first pool loses a worker on the victim; a restarted one too when ``always``
+        poison = {victim} if always or not pools else set()
+        pools.append(poison)
+        return Workers(_BreakingExecutor(poison, log), 2, "a test pool")
+
+    monkeypatch.setattr(runner, "start_workers", fake_start)
+    summary = run_study(study, tmp_path / "out", executor="processes", progress=False)
+    records = _records_by_cell(tmp_path / "out")
+    assert set(records) == {c.id for c in expand(study)}  # one record per cell, none lost
+    assert log.count(victim) == 2  # tried, then retried once
+    if always:
+        assert (summary.ok, summary.failed) == (7, 1)
+        assert "worker process died" in records[victim]["error"]["message"]
+    else:
+        assert (summary.ok, summary.failed) == (8, 0)
+
+
+def test_an_executor_failure_is_recorded_for_its_cell_and_the_rest_goes_on(tmp_path, monkeypatch):
+    from specframe.studies import runner
+    from specframe.studies.executors import Workers
+
+    study = load_study(write(tmp_path / "small.toml", SMALL))
+    victim = expand(study)[5].id
+    log: list[str] = []
+    monkeypatch.setattr(runner, "start_workers", lambda executor, **kw: Workers(
+        _BreakingExecutor({victim}, log, error=ConnectionError), 2, "a test pool"))
+    summary = run_study(study, tmp_path / "out", executor="dask", progress=False)
+    assert (summary.ok, summary.failed) == (7, 1) and log.count(victim) == 1
+    error = _records_by_cell(tmp_path / "out")[victim]["error"]
+    assert error["type"] == "ConnectionError" and "the dask executor could not run this cell" in error["message"]

@@ -20,6 +20,7 @@ Guarantees
 from __future__ import annotations
 
 import concurrent.futures as cf
+from concurrent.futures.process import BrokenProcessPool
 import os
 import platform
 import socket
@@ -265,7 +266,7 @@ def _drive(workers: Workers, executor: str, jobs: int | None, scheduler: str | N
                 job = in_flight.pop(future)
                 try:
                     record = future.result()
-                except cf.process.BrokenProcessPool as exc:
+                except BrokenProcessPool as exc:
                     broken = True
                     breaks[job["cell"]] = breaks.get(job["cell"], 0) + 1
                     if breaks[job["cell"]] <= POOL_RETRIES:

@@ -614,3 +614,27 @@ def test_an_executor_failure_is_recorded_for_its_cell_and_the_rest_goes_on(tmp_p
     assert (summary.ok, summary.failed) == (7, 1) and log.count(victim) == 1
     error = _records_by_cell(tmp_path / "out")[victim]["error"]
     assert error["type"] == "ConnectionError" and "the dask executor could not run this cell" in error["message"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_cleanly_keeps_the_finished_cells_and_says_how_to_resume(tmp_path):
+    config = write(tmp_path / "killed.toml", KILL_STUDY)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "specframe", "compare", str(config), "-o", str(out), "--jobs", "2"]
+    process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    store = out / "results.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if store.exists() and store.read_bytes().count(b"\n") >= 2:
+            break
+        time.sleep(0.01)
+    os.killpg(process.pid, signal.SIGINT)  # Ctrl-C reaches the runner and its workers
+    stdout, stderr = process.communicate(timeout=120)
+    recorded = len(ResultsStore(out).records())
+    assert recorded < 8, "the interrupt should land mid-run"
+    assert process.returncode == 130 and "interrupted:" in stdout and "run the same command again" in stdout
+    assert "Traceback" not in stderr, stderr
+    resumed = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0 and f"{recorded} already in the store" in resumed.stdout
+    assert len(_records_by_cell(out)) == 8

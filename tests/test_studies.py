@@ -389,6 +389,15 @@ def _records_by_cell(folder: Path) -> dict[str, dict]:
     return out
 
 
+def wait_for_records(process: subprocess.Popen, store: Path, count: int, timeout: float = 120.0) -> None:
+    """Return once ``store`` holds ``count`` records (or the process ended, or ``timeout`` passed)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and process.poll() is None:
+        if store.exists() and store.read_bytes().count(b"\n") >= count:
+            return
+        time.sleep(0.01)
+
+
 KILL_STUDY = """
 [study]
 name = "killed"
@@ -417,12 +426,7 @@ def test_kill_9_mid_run_then_rerun_gives_one_record_per_cell_and_the_same_metric
     command = [sys.executable, "-m", "specframe", "compare", str(config), "-o", str(out), "--executor", "processes",
                "--jobs", "2", "--no-report"]
     process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    store = out / "results.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and process.poll() is None:
-        if store.exists() and store.read_bytes().count(b"\n") >= 2:
-            break
-        time.sleep(0.01)
+    wait_for_records(process, out / "results.jsonl", 2)
     os.killpg(process.pid, signal.SIGKILL)  # the runner and its workers, at once
     process.wait()
     process.stderr.close()
@@ -623,12 +627,7 @@ def test_ctrl_c_stops_cleanly_keeps_the_finished_cells_and_says_how_to_resume(tm
     command = [sys.executable, "-m", "specframe", "compare", str(config), "-o", str(out), "--jobs", "2"]
     process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
-    store = out / "results.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and process.poll() is None:
-        if store.exists() and store.read_bytes().count(b"\n") >= 2:
-            break
-        time.sleep(0.01)
+    wait_for_records(process, out / "results.jsonl", 2)
     os.killpg(process.pid, signal.SIGINT)  # Ctrl-C reaches the runner and its workers
     stdout, stderr = process.communicate(timeout=120)
     recorded = len(ResultsStore(out).records())

@@ -61,15 +61,16 @@ def expand(study: Study) -> list[Cell]:
 
 def submission_order(cells: list[Cell]) -> list[Cell]:
     """Largest mesh files first (longest-processing-time first keeps every worker busy to the end)."""
-    def size(cell: Cell) -> int:
-        if cell.mesh.generated:
+    def size(mesh: MeshRef) -> int:
+        if mesh.generated:
             return 0
         try:
-            return os.path.getsize(cell.mesh.source)
+            return os.path.getsize(mesh.source)
         except OSError:
             return 0
 
-    return sorted(cells, key=size, reverse=True)
+    sizes = {c.mesh.source: size(c.mesh) for c in cells}  # one stat per mesh, not per cell
+    return sorted(cells, key=lambda c: sizes[c.mesh.source], reverse=True)
 
 
 def payload(cell: Cell, study: Study, *, core_share: "int | str | None", worker_cache: str) -> dict[str, Any]:

@@ -20,17 +20,18 @@ Guarantees
 from __future__ import annotations
 
 import concurrent.futures as cf
-from concurrent.futures.process import BrokenProcessPool
+import functools
 import os
 import platform
 import socket
 import sys
 import time
 import traceback
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from ..errors import ParameterError
 from .config import EXECUTORS, WORKER_CACHES, Study
@@ -101,6 +102,18 @@ def cell_blas_threads(share: int | None) -> int | None:
     return share if policy is None else min(policy, share)
 
 
+#: Payload keys that steer the run and are not part of the record.
+_RUN_KEYS = ("core_share", "worker_cache", "merge_vertices")
+
+
+def _new_record(job: dict[str, Any]) -> dict[str, Any]:
+    """The record of ``job`` before it runs: the cell's description, where and when, nothing measured."""
+    record = {k: v for k, v in job.items() if k not in _RUN_KEYS}
+    record.update(host=socket.gethostname(), pid=os.getpid(), started=_now(), metrics={}, timings={}, info={},
+                  error=None)
+    return record
+
+
 def run_cell(job: dict[str, Any]) -> dict[str, Any]:
     """Run one cell described by ``job`` (:func:`~specframe.studies.grid.payload`); return its record.
 
@@ -110,9 +123,7 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
     from ..threads import blas_policy, blas_threads
     from .config import MeshRef
 
-    record = {k: v for k, v in job.items() if k not in ("core_share", "worker_cache", "merge_vertices")}
-    record.update(host=socket.gethostname(), pid=os.getpid(), started=_now(), metrics={}, timings={}, info={},
-                  error=None)
+    record = _new_record(job)
     start = time.perf_counter()
     try:
         if job.get("worker_cache", "shared") != "shared":
@@ -138,11 +149,10 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
 
 def failure_record(job: dict[str, Any], exc: BaseException, why: str) -> dict[str, Any]:
     """The record of a cell whose worker never returned (the executor raised)."""
-    record = {k: v for k, v in job.items() if k not in ("core_share", "worker_cache", "merge_vertices")}
+    record = _new_record(job)
     error = _error(exc)
     error["message"] = f"{why}: {error['message']}" if error["message"] else why
-    record.update(status="error", error=error, metrics={}, timings={}, info={}, host=socket.gethostname(),
-                  pid=os.getpid(), started=_now(), finished=_now())
+    record.update(status="error", error=error, finished=_now())
     return record
 
 
@@ -228,7 +238,8 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
         summary = RunSummary(study.name, store.path, executor, study.n_cells, skipped)
         start = time.perf_counter()
         if todo:
-            workers = start_workers(executor, jobs=jobs, scheduler=scheduler)
+            start_pool = functools.partial(start_workers, executor, jobs=jobs, scheduler=scheduler)
+            workers = start_pool()
             summary.executor = workers.description
             if workers.client is not None:
                 share: int | str | None = "per_worker"  # the workers' machines decide, not this one
@@ -238,7 +249,7 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
             jobs_of = [payload(c, study, core_share=share, worker_cache=cache) for c in todo]
             bar = _progress(len(todo), study.name, progress)
             try:
-                _drive(workers, executor, jobs, scheduler, jobs_of, store, summary, bar)
+                _drive(workers, start_pool, executor, jobs_of, store, summary, bar)
             except KeyboardInterrupt:
                 summary.interrupted = True
             finally:
@@ -249,9 +260,10 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
         store.close()
 
 
-def _drive(workers: Workers, executor: str, jobs: int | None, scheduler: str | None, queue: list[dict],
+def _drive(workers: Workers, start_pool: Callable[[], Workers], executor: str, queue: list[dict],
            store: ResultsStore, summary: RunSummary, bar) -> None:
-    """Submit at most ``2 × slots`` cells at a time; append each record as its cell finishes."""
+    """Submit at most ``2 × slots`` cells at a time; append each record as its cell finishes;
+    ``start_pool`` replaces a pool whose worker died."""
     queue = list(reversed(queue))  # pop() from the end = submission order
     in_flight: dict[cf.Future, dict] = {}
     breaks: dict[str, int] = {}
@@ -282,7 +294,7 @@ def _drive(workers: Workers, executor: str, jobs: int | None, scheduler: str | N
                     queue.append(job)
                 in_flight.clear()
                 workers.close(cancel=True)
-                workers.executor = start_workers(executor, jobs=jobs, scheduler=scheduler).executor
+                workers = start_pool()
     except BaseException:
         workers.close(cancel=True)
         raise

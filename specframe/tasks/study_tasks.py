@@ -120,7 +120,6 @@ class InpaintingTask(Task):
     default_metrics = ("rmse", "max_error", "n_selected")
     lower_is_better = ("rmse", "rmse_per_coordinate", "max_error")
     curves = (Curve("missing", "rmse", title="RMSE (unit cube) against the fraction of missing vertices"),)
-    tags = {"deterministic": True, "uses_pipeline": True}
 
     def __init__(self, missing: float = 0.2, region: str = "random", method: str = "sparse",
                  channels: str = "separate"):

@@ -15,6 +15,8 @@ Guarantees
   slots`` locally; on Dask, each worker's cores over its threads): oversubscribed BLAS threads were
   measured 10–25× slower on this kind of machine, and with the same count everywhere a cell's
   metrics do not depend on the executor that ran it.
+* **Prepare stage.** A task may declare per-mesh work its cells share (:mod:`.prepare`); the runner runs
+  it first, on the same workers, and the task keeps its results (a rerun computes only what is missing).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from specframe.errors import ParameterError
 from specframe.studies.config import EXECUTORS, WORKER_CACHES, Study
 from specframe.studies.executors import Workers, available_cores, check_jobs, run_in_worker, start_workers
 from specframe.studies.grid import Cell, expand, payload, submission_order
+from specframe.studies.prepare import PREPARED_FOLDER, StageSummary, cell_params_key, plan_stages, run_stages
 from specframe.studies.store import STORE_NAME, ResultsStore
 
 #: Retries of a cell whose worker process died under it, before it is recorded as failed.
@@ -105,7 +108,7 @@ def cell_blas_threads(share: int | None) -> int | None:
 
 
 #: Payload keys that steer the run and are not part of the record.
-_RUN_KEYS = ("core_share", "worker_cache", "merge_vertices")
+_RUN_KEYS = ("core_share", "worker_cache", "merge_vertices", "prepared_params")
 
 
 def _new_record(job: dict[str, Any]) -> dict[str, Any]:
@@ -138,7 +141,7 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
             mesh = ref.load()
             if not ref.generated:
                 mesh_loaded(mesh, ref.source)
-            task = registry.create("task", job["task"], **job["params"])
+            task = registry.create("task", job["task"], **{**job["params"], **job.get("prepared_params", {})})
             pipe = job["pipeline_config"]
             result = task.run(mesh, dictionary=pipe["dictionary"], solver=pipe["solver"],
                               dictionary_params=pipe["dictionary_params"], solver_params=pipe["solver_params"],
@@ -176,6 +179,7 @@ class RunSummary:
     seconds: float = 0.0
     interrupted: bool = False
     failures: list[str] = field(default_factory=list)
+    prepare: StageSummary | None = None  # the tasks' prepare stage (:mod:`.prepare`), when it had one
 
     @property
     def ran(self) -> int:
@@ -184,6 +188,10 @@ class RunSummary:
     def line(self) -> str:
         text = (f"{self.study}: {self.total} cells — {self.ok} done now, {self.skipped} already in the store, "
                 f"{self.failed} failed — in {self.seconds:.1f} s on {self.executor}; records in {self.store}")
+        if self.prepare is not None and (self.prepare.ran or self.prepare.done):
+            p = self.prepare
+            text += (f"\nprepare stage: {p.ran - len(p.failed)} units computed in {p.seconds:.1f} s, {p.done} already "
+                     f"stored, {len(p.failed)} failed" + "".join(f"\n  {f}" for f in p.failed[:20]))
         if self.interrupted:
             text += f"\ninterrupted: {self.total - self.skipped - self.ran} cells left; run the same command again to finish"
         return text
@@ -191,7 +199,10 @@ class RunSummary:
     def to_dict(self) -> dict[str, Any]:
         return {"study": self.study, "store": str(self.store), "executor": self.executor, "total": self.total,
                 "skipped": self.skipped, "ok": self.ok, "failed": self.failed, "seconds": self.seconds,
-                "interrupted": self.interrupted, "failures": self.failures}
+                "interrupted": self.interrupted, "failures": self.failures,
+                "prepare": None if self.prepare is None else {"ran": self.prepare.ran, "done": self.prepare.done,
+                                                              "failed": self.prepare.failed,
+                                                              "seconds": self.prepare.seconds}}
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -246,6 +257,7 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
         summary = RunSummary(study.name, store.path, executor, study.n_cells, skipped)
         start = time.perf_counter()
         if todo:
+            planned, cell_params = plan_stages(study.task, todo, Path(output) / PREPARED_FOLDER)
             start_pool = functools.partial(start_workers, executor, jobs=jobs, scheduler=scheduler)
             workers = start_pool()
             summary.executor = workers.description
@@ -255,13 +267,20 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
                 share = None if workers.slots == 1 else max(1, available_cores() // workers.slots)
             cache = "shared" if workers.in_process else worker_cache
             jobs_of = [payload(c, study, core_share=share, worker_cache=cache) for c in todo]
-            bar = _progress(len(todo), study.name, progress)
+            for job in jobs_of if cell_params else ():
+                job["prepared_params"] = cell_params.get(cell_params_key(job["params"]), {})
+            bar = None
             try:
+                if planned:
+                    workers, summary.prepare = run_stages(planned, study.task, workers, start_pool, core_share=share,
+                                                          worker_cache=cache, progress=progress)
+                bar = _progress(len(todo), study.name, progress)
                 _drive(workers, start_pool, executor, jobs_of, store, summary, bar)
             except KeyboardInterrupt:
                 summary.interrupted = True
             finally:
-                bar.close()
+                if bar is not None:
+                    bar.close()
         summary.seconds = time.perf_counter() - start
         return summary
     finally:

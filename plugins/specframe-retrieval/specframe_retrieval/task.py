@@ -1,6 +1,10 @@
 """The study task ``retrieval`` (``specframe compare``; section 6.3): PSB measures on a labelled collection.
 
-A study's cell gets **one** mesh; here that mesh is a **query** of the collection. The cell
+A study's cell gets **one** mesh; here that mesh is a **query** of the collection. Through the study
+runner (``specframe compare``), the collection's rows are first computed by the runner's **prepare
+stage**, in parallel on the study's workers, into an HDF5 index (:mod:`.collection_index`: resumable,
+``<output>/prepared/retrieval-*.h5`` or the ``index`` parameter), and every cell reads them from it.
+A task run on its own (no ``index``) does it in its first call instead. The cell
 
 1. finds the collection and its labels (below) and their descriptor rows: each mesh's row is cached in
    the core's HDF5 cache (:func:`specframe.spectral.cache.shared_cache`) under a key of its vertex and
@@ -53,6 +57,9 @@ import numpy as np
 from specframe.errors import ParameterError
 from specframe.plugin.interfaces import Task, TaskResult
 
+from .collection_index import describe_unit, default_index, indexed_rows, plan_index
+from .collection_index import row_of as _row_of
+from .collection_index import token_of as _token
 from .index import DescriptorSpec, check_row, describe_mesh
 from .measures import QUERY_MEASURES, query_measures, ranked_relevance
 
@@ -111,25 +118,6 @@ def find_collection(labels: str, collection: str, query: str | None) -> list[str
     return found
 
 
-def _token(spec: DescriptorSpec) -> str:
-    """What a cached row depends on: the spec and the descriptor's distribution and version."""
-    from specframe.plugin import registry
-
-    return spec.token() + registry.provenance("shape_descriptor", spec.name)
-
-
-def _row_of(mesh, spec: DescriptorSpec, descriptor, token: str) -> np.ndarray:
-    from specframe.spectral.cache import cache_key, shared_cache
-
-    key = cache_key("specframe-retrieval row", token, mesh.digest)
-    entry = shared_cache().load(key)
-    if entry is not None and "row" in entry.arrays:
-        return check_row(entry["row"], spec.name, mesh.source or "mesh")
-    row = describe_mesh(descriptor, mesh)
-    shared_cache().store(key, {"row": row})
-    return row
-
-
 def collection_rows(paths, spec: DescriptorSpec, *, start: int = 0) -> np.ndarray:
     """The ``(N, d)`` rows of the mesh files ``paths``, through the cache (module doc); ``start``: the
     first mesh to compute on a miss."""
@@ -166,6 +154,10 @@ class RetrievalTask(Task):
         ``"folders"``, or a ``mesh,label`` CSV file (the module doc).
     collection : str, default ""
         With ``labels = "folders"``: the collection's folder; empty: the folder above the query's own.
+    index : str, default ""
+        The collection's retrieval index (HDF5, :mod:`.collection_index`) that the study runner's prepare
+        stage fills and the cells read; empty: ``<output>/prepared/retrieval-<descriptor>-<digest>.h5``
+        through the runner, the core's cache when the task runs on its own.
     """
 
     name = "retrieval"
@@ -175,7 +167,7 @@ class RetrievalTask(Task):
     tags = {"uses_pipeline": False}
 
     def __init__(self, descriptor: str = "shapedna", descriptor_params: dict | None = None, labels: str = "folders",
-                 collection: str = ""):
+                 collection: str = "", index: str = ""):
         if not isinstance(descriptor, str) or not descriptor:
             raise ParameterError(f"retrieval: descriptor must be a shape descriptor's name, got {descriptor!r}")
         if descriptor_params is not None and not isinstance(descriptor_params, dict):
@@ -186,11 +178,30 @@ class RetrievalTask(Task):
         if not isinstance(collection, str) or (collection and labels != "folders"):
             raise ParameterError("retrieval: collection is a folder (a string), and only with labels = 'folders' "
                                  "(a labels CSV lists the collection itself)")
+        if not isinstance(index, str):
+            raise ParameterError(f"retrieval: index must be the path of an HDF5 retrieval index (a string), got {index!r}")
         from specframe.plugin import registry
 
         registry.create("shape_descriptor", descriptor, **(descriptor_params or {}))  # refuses bad names and values
         self.descriptor, self.descriptor_params, self.labels, self.collection = (descriptor, descriptor_params, labels,
                                                                                  collection)
+        self.index = index
+
+    def prepare(self, meshes, folder):
+        """The study runner's prepare stage (:mod:`specframe.studies.prepare`): the rows of every collection
+        the queries ``meshes`` (their sources) are ranked against, into the index (:func:`.plan_index`)."""
+        spec = DescriptorSpec.of(self.descriptor, self.descriptor_params)
+        paths: dict[str, None] = {}
+        for source in meshes:
+            if not self._synthetic_source(source):
+                paths.update(dict.fromkeys(find_collection(self.labels, self.collection, source)))
+        if not paths:
+            return None
+        return plan_index(list(paths), spec, Path(self.index) if self.index else default_index(folder, spec))
+
+    def prepare_unit(self, unit: dict) -> list[float]:
+        """One collection mesh's row (in a worker of the prepare stage)."""
+        return describe_unit(unit, DescriptorSpec.of(self.descriptor, self.descriptor_params))
 
     def check_pipeline(self, *, dictionary=None, solver=None, dictionary_params=None, solver_params=None) -> None:
         """Retrieval uses no dictionary or solver: a pipeline chooses its descriptor in ``params``."""
@@ -207,10 +218,13 @@ class RetrievalTask(Task):
         paths = find_collection(self.labels, self.collection, mesh.source)
         real = [os.path.realpath(p) for p in paths]
         own = real.index(os.path.realpath(mesh.source)) if mesh.source and os.path.realpath(mesh.source) in real else -1
-        rows = collection_rows(paths, spec, start=max(own, 0))
+        if self.index:
+            rows = indexed_rows(paths, spec, self.index)
+        else:
+            rows = collection_rows(paths, spec, start=max(own, 0))
         t1 = time.perf_counter()
         descriptor = spec.create()
-        row = _row_of(mesh, spec, descriptor, _token(spec))
+        row = rows[own] if own >= 0 else _row_of(mesh, spec, descriptor, _token(spec))
         labels = labels_of(paths, self.labels)
         label = labels[own] if own >= 0 else labels_of([mesh.source or "?"], self.labels)[0]
         D = np.asarray(descriptor.distance(row[None, :], rows), dtype=np.float64)
@@ -229,7 +243,10 @@ class RetrievalTask(Task):
 
     def _synthetic(self, mesh) -> bool:
         """A query that is no file, with no collection named: the invariance check of the module doc."""
-        return self.labels == "folders" and not self.collection and not (mesh.source and os.path.isfile(mesh.source))
+        return self._synthetic_source(mesh.source)
+
+    def _synthetic_source(self, source) -> bool:
+        return self.labels == "folders" and not self.collection and not (source and os.path.isfile(source))
 
     def _run_synthetic(self, mesh, spec: DescriptorSpec, t0: float) -> TaskResult:
         meshes, labels = synthetic_collection(mesh)

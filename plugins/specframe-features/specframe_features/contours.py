@@ -54,6 +54,28 @@ def crossed_segments(P: np.ndarray, f: np.ndarray, level) -> np.ndarray:
     return np.stack([a, b], axis=1)
 
 
+def edge_segments(corners: np.ndarray, face_ids: np.ndarray, f: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """:func:`crossed_segments` for many faces, found by edges: the segment's end points are the level's
+    points on the two edges whose end points lie on either side (one ``< level``, one ``≥ level``), by
+    linear interpolation along each edge (the same points up to round-off, without sorting corners).
+    ``corners (F, 3, 3)`` of a face set, ``face_ids (m,)`` into it, their values ``f (m, 3)`` and
+    ``level (m,)``; every face must cross its level."""
+    nxt = np.array([1, 2, 0])                          # edge k runs from corner k to corner k + 1
+    below = f < level[:, None]
+    r, k = np.nonzero(below != below[:, nxt])          # two edges per face, in face order
+    k2 = np.take(nxt, k)
+    fa, fb = np.take(f.reshape(-1), r * 3 + k), np.take(f.reshape(-1), r * 3 + k2)
+    t = (np.take(level, r) - fa) / (fb - fa)
+    flat = corners.reshape(-1, 3)
+    base = np.take(face_ids, r) * 3
+    start = np.take(flat, base + k, axis=0)
+    points = np.take(flat, base + k2, axis=0)
+    points -= start
+    points *= t[:, None]
+    points += start
+    return points.reshape(-1, 2, 3)
+
+
 def perimeter(segments: np.ndarray) -> float:
     """Total length of ``segments (s, 2, 3)``."""
     return float(np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1).sum()) if len(segments) else 0.0
@@ -127,8 +149,12 @@ def grouped_trimmed_histograms(groups: np.ndarray, values: np.ndarray, n_groups:
     out = np.zeros((n_groups, bins))
     if values.size == 0:
         return out
-    order = np.lexsort((values, groups))
-    g, v = groups[order], values[order]
+    order = np.argsort(values)                          # equal values are interchangeable: any order
+    keys = np.take(groups, order)
+    if n_groups <= np.iinfo(np.int16).max:              # a stable sort of small integers is a radix sort
+        keys = keys.astype(np.int16)
+    order = np.take(order, np.argsort(keys, kind="stable"))     # by group, by value within a group
+    g, v = np.take(groups, order), np.take(values, order)
     counts = np.bincount(g, minlength=n_groups)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     cut = np.floor(trim * counts).astype(np.int64)
@@ -146,6 +172,28 @@ def grouped_trimmed_histograms(groups: np.ndarray, values: np.ndarray, n_groups:
     return out
 
 
+def _crossing_counts(faces: np.ndarray, distances: np.ndarray, step: np.ndarray,
+                     L: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(first, count)``, both ``(B, f)``: per region and face, ``⌊lo / step⌋`` and the number of levels
+    ``step · j`` (``j = 1..L``) with ``lo < step · j ≤ hi`` (``lo``, ``hi``: the face's smallest and largest
+    corner values). ``⌊· / step⌋`` is monotone, so it is taken per vertex once (as small integers capped at
+    ``L + 1``) and the faces compare integers; a region with ``step ≤ 0`` crosses nothing."""
+    kind = np.int8 if L + 1 <= np.iinfo(np.int8).max else np.int16
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = distances / step[:, None]
+    q[~(step > 0)] = L + 1
+    np.floor(q, out=q)
+    np.minimum(q, L + 1, out=q)
+    codes = q.astype(kind)
+    a, b, c = codes[:, faces[:, 0]], codes[:, faces[:, 1]], codes[:, faces[:, 2]]
+    lo = np.minimum(np.minimum(a, b), c)
+    hi = np.maximum(np.maximum(a, b), c)
+    np.minimum(hi, L, out=hi)
+    hi -= lo
+    np.maximum(hi, 0, out=hi)
+    return lo, hi
+
+
 def band_contour_statistics(corners: np.ndarray, faces: np.ndarray, distances: np.ndarray, scopes: np.ndarray,
                             n_levels: int, bins: int, trim: float) -> tuple[np.ndarray, np.ndarray]:
     """For ``B`` regions at once: the perimeters ``(B, L)`` and the trimmed distance distributions
@@ -157,34 +205,30 @@ def band_contour_statistics(corners: np.ndarray, faces: np.ndarray, distances: n
     distances taken to the contour's barycentre (all components of a level together).
     """
     B, L = distances.shape[0], int(n_levels)
+    u = distances.shape[1]
     step = scopes / L
-    inside = distances <= scopes[:, None]
-    # only faces with a corner inside can cross a level ≤ scope (their smallest value is a corner's)
-    near = inside[:, faces[:, 0]] | inside[:, faces[:, 1]] | inside[:, faces[:, 2]]
-    nb, nf = np.nonzero(near)
-    vals = distances[nb[:, None], faces[nf]]                           # (m, 3)
-    lo, hi = vals.min(axis=1), vals.max(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        first = np.floor(lo / step[nb])
-        last = np.minimum(np.floor(hi / step[nb]), L)
-    count = np.where(hi > lo, np.clip(last - first, 0, None), 0).astype(np.int64)
-    crossing = np.flatnonzero(count)
-    reps = count[crossing]
-    owner = np.repeat(crossing, reps)
+    first, count = _crossing_counts(faces, distances, step, L)
+    nb, nf = np.nonzero(count)
+    reps = count[nb, nf].astype(np.int64)
+    first = first[nb, nf]
+    owner = np.repeat(np.arange(nb.size), reps)
     offset = np.arange(owner.size) - np.repeat(np.cumsum(reps) - reps, reps)
-    level_index = (first[owner] + 1 + offset).astype(np.int64)          # 1..L
-    b, f = nb[owner], nf[owner]
-    segments = crossed_segments(corners[f], vals[owner], level_index * step[b])
+    level_index = (np.take(first, owner) + 1 + offset).astype(np.int64)          # 1..L
+    b, f = np.take(nb, owner), np.take(nf, owner)
+    # the corner values of each (region, face, level), gathered from the flat (B·u) field
+    vals = np.take(distances.reshape(-1), np.take(faces, f, axis=0) + (b * u)[:, None])
+    segments = edge_segments(corners, f, vals, level_index * np.take(step, b))
     group = b * L + level_index - 1
-    lengths = np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
-    perimeters = np.bincount(group, weights=lengths, minlength=B * L).reshape(B, L)
+    G = B * L
+    chord = segments[:, 1] - segments[:, 0]
+    perimeters = np.bincount(group, weights=np.sqrt(np.einsum("ij,ij->i", chord, chord)), minlength=G).reshape(B, L)
     points = segments.reshape(-1, 3)
     pg = np.repeat(group, 2)
-    n_points = np.bincount(pg, minlength=B * L)
-    centre = np.stack([np.bincount(pg, weights=points[:, k], minlength=B * L) for k in range(3)], axis=1)
-    centre /= np.maximum(n_points, 1)[:, None]
-    radii = np.linalg.norm(points - centre[pg], axis=1)
-    spreads = grouped_trimmed_histograms(pg, radii, B * L, bins, trim).reshape(B, L, bins)
+    n_points = np.maximum(np.bincount(pg, minlength=G), 1)
+    centre = np.stack([np.bincount(pg, weights=points[:, k], minlength=G) / n_points for k in range(3)], axis=1)
+    points -= np.take(centre, pg, axis=0)
+    radii = np.sqrt(np.einsum("ij,ij->i", points, points))
+    spreads = grouped_trimmed_histograms(pg, radii, G, bins, trim).reshape(B, L, bins)
     return perimeters, spreads
 
 

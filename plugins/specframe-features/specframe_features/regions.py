@@ -21,6 +21,7 @@ from specframe.plugin.params import check_float, check_int
 from specframe.plugin.references import check_laplacian
 
 from .field import DEFAULT_EIGENVECTORS, BiharmonicField, check_centres, check_vertex
+from .neighbourhoods import LocalBlock, Neighbourhoods
 
 #: The method's spacing of the contours across the model (on the unit box), section 5.3.
 CONTOUR_SPACING = 0.05
@@ -156,11 +157,21 @@ class RegionDescriptor(Descriptor):
     def describe(self, shape, centres) -> np.ndarray:
         return self.describe_with_masks(shape, centres)[0]
 
+    #: Whether :meth:`_describe_local` gives the rows from region-local blocks (else the whole field's).
+    local_rows = False
+
+    def _describe_local(self, field: BiharmonicField, prepared, block: LocalBlock) -> np.ndarray:
+        """Rows ``(B, d)`` of the regions of a :class:`~specframe_features.neighbourhoods.LocalBlock`
+        (implemented where :attr:`local_rows` is set)."""
+        raise NotImplementedError
+
     def describe_with_masks(self, shape, centres) -> tuple[np.ndarray, np.ndarray]:
         """``(rows (p, d), masks (p, ⌈n/8⌉) uint8)``: the rows and, from the same distance blocks, each
         region's vertex set packed as bits (``np.packbits``), for overlap tests without a second pass."""
         field = self.field(shape)
         prepared = self._prepare(field)
+        if self.local_rows:
+            return self._local_rows_and_masks(field, prepared, centres)
         step = self.block_rows or field.n_vertices or 1
         rows, masks = [], []
         for c, block, _, scopes in region_blocks(field, centres, self.radius):
@@ -170,6 +181,16 @@ class RegionDescriptor(Descriptor):
         if not rows:
             return np.empty((0, self._dimension(field, prepared))), np.empty((0, (field.n_vertices + 7) // 8), np.uint8)
         return np.asarray(np.vstack(rows), dtype=np.float64), np.vstack(masks)
+
+    def _local_rows_and_masks(self, field: BiharmonicField, prepared, centres) -> tuple[np.ndarray, np.ndarray]:
+        c = check_centres(centres, field.n_vertices)
+        n = field.n_vertices
+        rows = np.empty((c.size, self._dimension(field, prepared)))
+        masks = np.empty((c.size, (n + 7) // 8), np.uint8)
+        for block in Neighbourhoods.of(field).blocks(c, self.radius, self.block_rows or n or 1):
+            rows[block.positions] = self._describe_local(field, prepared, block)
+            masks[block.positions] = np.packbits(block.masks(n), axis=1)
+        return rows, masks
 
     def describe_regions(self, shape, given: list[Region]) -> np.ndarray:
         """Rows for regions already cut (``given``, e.g. the query's with the user's scope)."""

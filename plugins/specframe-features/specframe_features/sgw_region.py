@@ -30,6 +30,7 @@ from specframe.plugin.tags import Tags
 from . import contours as ct
 from .field import BiharmonicField
 from .metrics import METRICS, distance
+from .neighbourhoods import LocalBlock, local_faces
 from .regions import DEFAULTS, RegionDescriptor
 from .wavelets import wavelet_magnitudes
 
@@ -106,13 +107,24 @@ class SGWRegion(RegionDescriptor):
 
     #: Regions per vectorized block: the face gather holds ``block_rows × f × 3`` distances.
     block_rows = 32
+    local_rows = True
 
     def _describe_block(self, field: BiharmonicField, prepared: _Prepared, centres: np.ndarray,
                         distances: np.ndarray, scopes: np.ndarray) -> np.ndarray:
+        return self._rows(prepared.magnitudes, prepared.corners, field.shape.faces, distances, scopes)
+
+    def _describe_local(self, field: BiharmonicField, prepared: _Prepared, block: LocalBlock) -> np.ndarray:
+        ids, faces = local_faces(field.shape.faces, block.columns, field.n_vertices)
+        return self._rows(prepared.magnitudes[:, block.columns], prepared.corners[ids], faces, block.distances,
+                          block.scopes)
+
+    def _rows(self, magnitudes: np.ndarray, corners: np.ndarray, faces: np.ndarray, distances: np.ndarray,
+              scopes: np.ndarray) -> np.ndarray:
+        """Rows ``(B, d)`` from ``distances (B, u)`` on some vertices, their ``magnitudes (R, u)`` and the
+        ``faces (f, 3)`` among them (every face with a corner inside a region), ``corners (f, 3, 3)``."""
         L = self.n_bands
-        sums = ct.band_sums(distances, scopes, L, prepared.magnitudes)            # (B, R, L)
-        perimeters, spreads = ct.band_contour_statistics(prepared.corners, field.shape.faces, distances, scopes,
-                                                         L, self.bins, self.trim)
+        sums = ct.band_sums(distances, scopes, L, magnitudes)                       # (B, R, L)
+        perimeters, spreads = ct.band_contour_statistics(corners, faces, distances, scopes, L, self.bins, self.trim)
         B = distances.shape[0]
         return np.hstack([sums.reshape(B, -1), perimeters, spreads.reshape(B, -1)])
 

@@ -1,0 +1,158 @@
+"""Region-local distance blocks: each region's work proportional to the region, not to the mesh.
+
+A region of scope ``S`` around ``c`` needs the biharmonic distances of its own vertices and of their
+one-ring neighbours (the corners of the faces that can cross its contours), and the centre's largest
+distance ``max_j D(c, j)`` (which sets ``S``). Both come from the spectral embedding ``E = Φ Λ⁻¹``
+(:mod:`specframe_features.field`) split into its first ``head`` coordinates ``h`` and the rest ``t``:
+
+* **Lower bound**: ``‖h_c − h_j‖ ≤ D(c, j)`` (dropping coordinates never lengthens a Euclidean vector),
+  so ``{j : D(c, j) ≤ S} ⊆ {j : ‖h_c − h_j‖ ≤ S}``: a ``(B, n) × head`` product finds a superset of
+  every region of a block of ``B`` centres.
+* **Upper bound**: ``D(c, j)² ≤ ‖h_c − h_j‖² + (‖t_c‖ + ‖t_j‖)²`` (triangle inequality on the tail), so
+  the farthest vertex from ``c`` is among those whose upper bound reaches the largest lower bound;
+  their exact distances give ``max_j D(c, j)`` exactly.
+
+Both bounds are mathematical, not approximations: every distance used afterwards is computed from all
+``m'`` coordinates (one ``(B, u) × m'`` product over the block's columns, the same expansion
+``‖E_c‖² + ‖E_j‖² − 2 E_c·E_j`` as :meth:`BiharmonicField.distances`), so rows equal those of the whole
+field up to float round-off. Margins of ``1e-9 · max ‖E‖²`` on the squared comparisons keep round-off
+from dropping a vertex at the boundary. Centres are processed in blocks of nearby centres (the leaf order
+of a kd-tree on their head coordinates), so that a block's column union stays close to one region.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from .field import BLOCK_BYTES, BiharmonicField, check_centres
+
+#: Embedding coordinates used for the bounds (the rest only in exact distances).
+HEAD = 16
+#: Relative margin on squared distances against round-off (of ``max ‖E‖²``).
+MARGIN = 1e-9
+
+
+@dataclass(frozen=True)
+class LocalBlock:
+    """The regions of ``B`` centres on a subset of the vertices.
+
+    ``centres (B,)`` vertex ids; ``positions (B,)`` where each centre sits in the caller's array;
+    ``columns (u,)`` sorted vertex ids: every vertex within ``scopes[b]`` of ``centres[b]`` for every ``b``
+    and every one-ring neighbour of those; ``distances (B, u)`` the exact field on the columns (0 at the
+    centre); ``max_distances (B,)`` each centre's largest distance over **all** vertices; ``scopes (B,)``
+    the regions' levels. A vertex not in ``columns`` is farther than the scope from every centre.
+    """
+
+    centres: np.ndarray
+    positions: np.ndarray
+    columns: np.ndarray
+    distances: np.ndarray
+    max_distances: np.ndarray
+    scopes: np.ndarray
+
+    def masks(self, n: int) -> np.ndarray:
+        """``(B, n)`` bool: each region's vertex set on the whole mesh."""
+        out = np.zeros((len(self.centres), n), dtype=bool)
+        out[:, self.columns] = self.distances <= self.scopes[:, None]
+        return out
+
+
+class Neighbourhoods:
+    """The bounds of the module doc for one field, built once per field (:meth:`of`)."""
+
+    def __init__(self, field: BiharmonicField, head: int = HEAD):
+        E = field.embedding
+        k = int(min(head, E.shape[1]))
+        self.field = field
+        self.head = np.ascontiguousarray(E[:, :k])
+        self.head_sq = np.einsum("ij,ij->i", self.head, self.head)
+        self.tail = np.sqrt(np.maximum(field._sq - self.head_sq, 0.0))
+        self.margin = MARGIN * float(field._sq.max(initial=0.0))
+        mesh = field.shape.mesh
+        F = mesh.faces
+        n = mesh.n_vertices
+        rows = np.concatenate([F[:, 0], F[:, 1], F[:, 2], F[:, 1], F[:, 2], F[:, 0], np.arange(n)])
+        cols = np.concatenate([F[:, 1], F[:, 2], F[:, 0], F[:, 0], F[:, 1], F[:, 2], np.arange(n)])
+        #: vertex → itself and its one-ring (the corners of every face it belongs to)
+        self.ring = sp.csr_matrix((np.ones(rows.size, dtype=np.float32), (rows, cols)), shape=(n, n))
+
+    @classmethod
+    def of(cls, field: BiharmonicField) -> "Neighbourhoods":
+        held = getattr(field, "_neighbourhoods", None)
+        if held is None:
+            held = cls(field)
+            field._neighbourhoods = held
+        return held
+
+    def order(self, centres: np.ndarray, rows: int) -> np.ndarray:
+        """Positions of ``centres`` with nearby centres together (a kd-tree's leaf order)."""
+        if centres.size <= rows:
+            return np.arange(centres.size)
+        tree = cKDTree(self.head[centres, :min(3, self.head.shape[1])], leafsize=max(1, rows // 2))
+        return np.asarray(tree.indices, dtype=np.int64)
+
+    def _exact(self, c: np.ndarray, columns: np.ndarray) -> np.ndarray:
+        """``(B, u)`` distances from ``c`` to ``columns`` with :meth:`BiharmonicField._block`'s expansion."""
+        E, sq = self.field.embedding, self.field._sq
+        d = E[c] @ E[columns].T
+        d *= -2.0
+        d += sq[columns][None, :]
+        d += sq[c][:, None]
+        np.maximum(d, 0.0, out=d)
+        np.sqrt(d, out=d)
+        return d
+
+    def _lower_sq(self, c: np.ndarray) -> np.ndarray:
+        """``(B, n)`` squared head distances ``‖h_c − h_j‖²`` (lower bounds of ``D²``)."""
+        lb = self.head[c] @ self.head.T
+        lb *= -2.0
+        lb += self.head_sq[None, :]
+        lb += self.head_sq[c][:, None]
+        np.maximum(lb, 0.0, out=lb)
+        return lb
+
+    def max_distances(self, c: np.ndarray, lower_sq: np.ndarray | None = None) -> np.ndarray:
+        """``(B,)`` exact ``max_j D(c, j)`` from the bounds (see the module doc)."""
+        lb = self._lower_sq(c) if lower_sq is None else lower_sq
+        floor = lb.max(axis=1)
+        upper = lb + (self.tail[c][:, None] + self.tail[None, :]) ** 2
+        reach = upper >= (floor - self.margin)[:, None]
+        far = np.flatnonzero(reach.any(axis=0))
+        return self._exact(c, far).max(axis=1, initial=0.0)
+
+    def block(self, c: np.ndarray, positions: np.ndarray, radius: float) -> LocalBlock:
+        """The :class:`LocalBlock` of the regions of ``radius`` (a fraction of each centre's largest
+        distance) around ``c``."""
+        lb = self._lower_sq(c)
+        top = self.max_distances(c, lb)
+        scopes = radius * top
+        near = (lb <= (scopes ** 2 + self.margin)[:, None]).any(axis=0)
+        near[c] = True
+        closed = (self.ring @ near.astype(np.float32)) > 0
+        columns = np.flatnonzero(closed)
+        d = self._exact(c, columns)
+        d[np.arange(c.size), np.searchsorted(columns, c)] = 0.0
+        return LocalBlock(c, positions, columns, d, top, scopes)
+
+    def blocks(self, centres, radius: float, rows: int):
+        """:class:`LocalBlock` s of at most ``rows`` centres covering ``centres`` (nearby ones together)."""
+        c = check_centres(centres, self.field.n_vertices)
+        rows = max(1, min(int(rows), (BLOCK_BYTES // 8) // max(self.field.n_vertices, 1)))
+        order = self.order(c, rows)
+        for start in range(0, c.size, rows):
+            pos = order[start:start + rows]
+            yield self.block(c[pos], pos, radius)
+
+
+def local_faces(faces: np.ndarray, columns: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(ids (f',), local (f', 3))``: the faces whose three corners are all in ``columns (u,)`` (sorted
+    vertex ids of a mesh with ``n`` vertices), in their original order, renumbered into ``columns``."""
+    where = np.full(n, -1, dtype=np.int64)
+    where[columns] = np.arange(columns.size)
+    local = where[faces]
+    ids = np.flatnonzero((local >= 0).all(axis=1))
+    return ids, local[ids]

@@ -1,6 +1,8 @@
 """Shape retrieval (section 6.3): the PSB measures of every shape descriptor on a labelled collection.
 
 ``python benchmarks/retrieval.py [--quick] [--markdown docs/benchmarks.md]``
+``python benchmarks/retrieval.py --index-400 [--markdown docs/benchmarks.md]`` (only the 400-mesh index through
+the study runner, :mod:`retrieval_index400`; its subsection of the section is replaced, the rest kept)
 
 The collection: each base mesh of ``../shared/meshes`` is a class (its transformed copies), the ten
 camel-gallop poses one more (``camel``: the poses and copies of them). Transformations, by the
@@ -22,7 +24,8 @@ rows made with the vocabulary trained on the base meshes of the *other* half.
 Timings (2 shared cores: noisy): the unit-area 100-pair eigenbasis of each mesh is computed once
 (``HeatKernels.of``) and shared by the descriptors of that ``Shape`` (seconds "cached" exclude it,
 "cold" include it); BoFG on stanford-bunny decimated to ~18k vertices, cold (fresh Shape) and with the
-eigenbasis in memory; ``specframe index --jobs 2`` on ~10 meshes of ~10k vertices, extrapolated to 400.
+eigenbasis in memory; ``specframe index --jobs 2`` on ~10 meshes of ~10k vertices (the command's own
+per-mesh time; the 400-mesh target is measured by ``--index-400``).
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import MESHES, ROOT, cpu_model, md_table, plain_table, publish_section  # noqa: E402
 import features_collection as fc  # noqa: E402  (the mesh transformations, shared with benchmarks/features.py)
+import retrieval_index400 as index400  # noqa: E402
 from features_collection import decimated, drop_unused, noisy, remeshed  # noqa: E402
 
 SECTION = "## Retrieval"
@@ -355,7 +359,11 @@ def main(argv=None):
     ap.add_argument("--figures", default=str(FIGURES), help="where the PR-curve PNGs go (default docs/figures)")
     ap.add_argument("--markdown", default=None, help="write the section '## Retrieval' of this Markdown file")
     ap.add_argument("--no-index", action="store_true", help="skip the `specframe index` timing")
+    ap.add_argument("--index-400", action="store_true",
+                    help="only the 400-mesh BoFG index through `specframe compare --jobs 2` (retrieval_index400.py)")
     args = ap.parse_args(argv)
+    if args.index_400:
+        return main_index400(args)
 
     t_start = time.perf_counter()
     started = _dt.datetime.now(_dt.timezone.utc)
@@ -473,11 +481,6 @@ def main(argv=None):
                     f"{cached18:.2f} s (fresh Shape, eigenbasis read from specframe's cache; best of {len(b18['cached_s'])}; "
                     f"cold {b18['cold_s'][0]:.1f} s; basis already in memory {min(b18['memory_s']):.2f} s) — "
                     + ("**met**" if cached18 <= 3 else "**missed**"))
-    if idx:
-        verdicts.append(f"400-mesh index (~10k vertices) ≤ 15 min on 2 cores: {idx['per_mesh_s']:.2f} s per mesh through "
-                        f"`specframe index --jobs 2` on {idx['meshes']} meshes → **extrapolated** "
-                        f"{idx['extrapolated_400_min']:.1f} min for 400 — "
-                        + ("**met** (extrapolation)" if idx['extrapolated_400_min'] <= 15 else "**missed** (extrapolation)"))
 
     result = {
         "started": started.isoformat(), "quick": args.quick, "seed": args.seed, "seconds_total": total,
@@ -569,8 +572,8 @@ def main(argv=None):
             f"vertices (rocker-arm, horse and stanford-bunny decimated to ~10k, and noisy copies of them): "
             f"{idx['wall_s']:.1f} s wall (process start and imports included), {idx['added']} added, "
             f"{len(idx['failed'])} failed; {idx['per_mesh_s']:.2f} s per mesh; `specframe query --all` on it: "
-            f"{'ok' if idx['query_ok'] else 'failed'}. 400 meshes were not run: "
-            f"{idx['extrapolated_400_min']:.1f} min is a linear **extrapolation** of this per-mesh time.",
+            f"{'ok' if idx['query_ok'] else 'failed'}. The 400-mesh target is measured through the study runner "
+            "(`--index-400`, below), not extrapolated from this.",
             "",
         ]
     from scipy.stats import spearmanr
@@ -612,11 +615,30 @@ def main(argv=None):
     ]
     lines += ["### Targets", ""] + [f"* {v}" for v in verdicts]
     text = "\n".join(lines)
+    kept = index400.carried(args.markdown, SECTION) if args.markdown and not args.quick else None
+    if kept:  # the 400-mesh run is its own command (--index-400): its subsection stays
+        text = index400.with_subsection(text, *kept)
     if args.markdown:
         publish_section(args.markdown, SECTION, text, log=log)
     else:
         log("\n" + text)
     return 0
+
+
+def main_index400(args) -> int:
+    """``--index-400``: the 400-mesh index through the study runner (:mod:`retrieval_index400`)."""
+    work = Path(args.work or tempfile.mkdtemp(prefix="specframe-retrieval-400-"))
+    log(f"work folder {work}")
+    r = index400.run(work, args.seed, GENERATED, log)
+    jpath = Path(args.json) if args.json else work / "retrieval-400-results.json"
+    jpath.write_text(json.dumps(r, indent=1))
+    sub, target = index400.markdown(r)
+    log(f"wrote {jpath}")
+    text = "\n".join(sub + [target])
+    if args.markdown:
+        text = index400.with_subsection(index400.current_section(args.markdown, SECTION), sub, target)
+    publish_section(args.markdown, SECTION, text, log=log)
+    return 0 if r["returncode"] == 0 else 1
 
 
 if __name__ == "__main__":

@@ -54,12 +54,14 @@ def crossed_segments(P: np.ndarray, f: np.ndarray, level) -> np.ndarray:
     return np.stack([a, b], axis=1)
 
 
-def edge_segments(corners: np.ndarray, face_ids: np.ndarray, f: np.ndarray, level: np.ndarray) -> np.ndarray:
+def edge_segments(corners: np.ndarray, face_ids: np.ndarray, f: np.ndarray, level: np.ndarray,
+                  with_edges: bool = False):
     """:func:`crossed_segments` for many faces, found by edges: the segment's end points are the level's
     points on the two edges whose end points lie on either side (one ``< level``, one ``≥ level``), by
     linear interpolation along each edge (the same points up to round-off, without sorting corners).
     ``corners (F, 3, 3)`` of a face set, ``face_ids (m,)`` into it, their values ``f (m, 3)`` and
-    ``level (m,)``; every face must cross its level."""
+    ``level (m,)``; every face must cross its level. ``with_edges``: also the ``(m, 2)`` edge of its face
+    (``k``: corner ``k`` to ``k + 1``) each end point lies on."""
     nxt = np.array([1, 2, 0])                          # edge k runs from corner k to corner k + 1
     below = f < level[:, None]
     r, k = np.nonzero(below != below[:, nxt])          # two edges per face, in face order
@@ -73,7 +75,7 @@ def edge_segments(corners: np.ndarray, face_ids: np.ndarray, f: np.ndarray, leve
     points -= start
     points *= t[:, None]
     points += start
-    return points.reshape(-1, 2, 3)
+    return (points.reshape(-1, 2, 3), k.reshape(-1, 2)) if with_edges else points.reshape(-1, 2, 3)
 
 
 def perimeter(segments: np.ndarray) -> float:
@@ -141,10 +143,12 @@ def trimmed_histogram(distances: np.ndarray, bins: int, trim: float) -> np.ndarr
 
 
 def grouped_trimmed_histograms(groups: np.ndarray, values: np.ndarray, n_groups: int, bins: int,
-                               trim: float) -> np.ndarray:
+                               trim: float, counts: np.ndarray | None = None) -> np.ndarray:
     """:func:`trimmed_histogram` of the ``values`` of each group at once: ``(n_groups, bins)``.
 
-    ``groups (m,)`` are ids in ``0 .. n_groups-1``; a group without values gets zeros.
+    ``groups (m,)`` are ids in ``0 .. n_groups-1``; a group without values gets zeros. ``counts (m,)``
+    (positive integers, default 1) make value ``i`` stand for that many equal values: the result is that
+    of the repeated values, trimmed by rank.
     """
     out = np.zeros((n_groups, bins))
     if values.size == 0:
@@ -155,21 +159,41 @@ def grouped_trimmed_histograms(groups: np.ndarray, values: np.ndarray, n_groups:
         keys = keys.astype(np.int16)
     order = np.take(order, np.argsort(keys, kind="stable"))     # by group, by value within a group
     g, v = np.take(groups, order), np.take(values, order)
-    counts = np.bincount(g, minlength=n_groups)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    cut = np.floor(trim * counts).astype(np.int64)
-    cut = np.where(counts - 2 * cut > 0, cut, 0)
-    rank = np.arange(v.size) - starts[g]
-    kept = (rank >= cut[g]) & (rank < counts[g] - cut[g])
-    last = starts + counts - cut - 1                      # the largest kept value of each group
-    top = np.where(counts > 0, v[np.clip(last, 0, v.size - 1)], 0.0)
-    gk, vk = g[kept], v[kept]
+    w = np.ones(v.size, np.int64) if counts is None else np.take(np.asarray(counts, np.int64), order)
+    total = np.bincount(g, weights=w, minlength=n_groups).astype(np.int64)        # N per group
+    starts = np.concatenate([[0], np.cumsum(total)[:-1]])
+    high = np.cumsum(w) - np.take(starts, g)           # value i covers the ranks [high − w, high) of its group
+    low = high - w
+    cut = np.floor(trim * total).astype(np.int64)
+    cut = np.where(total - 2 * cut > 0, cut, 0)
+    cg, ng = np.take(cut, g), np.take(total - cut, g)
+    kept = np.minimum(high, ng) - np.maximum(low, cg)   # how many of its copies are kept
+    keep = np.flatnonzero(kept > 0)
+    gk = np.take(g, keep)
+    last = keep[np.append(gk[1:] != gk[:-1], True)]     # the largest kept value of each group
+    top = np.zeros(n_groups)
+    top[np.take(g, last)] = np.take(v, last)
+    vk, tk = np.take(v, keep), np.take(top, gk)
     with np.errstate(invalid="ignore", divide="ignore"):
-        idx = np.where(top[gk] > 0, np.minimum((vk / top[gk] * bins).astype(np.int64), bins - 1), 0)
-    out = np.bincount(gk * bins + idx, minlength=n_groups * bins).reshape(n_groups, bins).astype(np.float64)
-    n_kept = counts - 2 * cut
+        idx = np.where(tk > 0, np.minimum((vk / tk * bins).astype(np.int64), bins - 1), 0)
+    out = np.bincount(gk * bins + idx, weights=np.take(kept, keep),
+                      minlength=n_groups * bins).reshape(n_groups, bins)
+    n_kept = total - 2 * cut
     out[n_kept > 0] /= n_kept[n_kept > 0, None]
     return out
+
+
+def edge_multiplicity(faces: np.ndarray) -> np.ndarray:
+    """``(f, 3)`` int64: for edge ``k`` of each face (corner ``k`` to ``k + 1``), the number of faces that
+    share the edge where this face is the first of them (lowest index), else 0. Weighting each edge's
+    level point by it counts the point once per face, as a closed contour's face segments do."""
+    a = faces
+    b = faces[:, [1, 2, 0]]
+    key = (np.minimum(a, b).astype(np.int64) * (int(faces.max(initial=0)) + 1) + np.maximum(a, b)).reshape(-1)
+    _, first, inverse, count = np.unique(key, return_index=True, return_inverse=True, return_counts=True)
+    out = np.zeros(key.size, np.int64)
+    out[first] = count
+    return out.reshape(faces.shape)
 
 
 def _crossing_counts(faces: np.ndarray, distances: np.ndarray, step: np.ndarray,
@@ -195,14 +219,17 @@ def _crossing_counts(faces: np.ndarray, distances: np.ndarray, step: np.ndarray,
 
 
 def band_contour_statistics(corners: np.ndarray, faces: np.ndarray, distances: np.ndarray, scopes: np.ndarray,
-                            n_levels: int, bins: int, trim: float) -> tuple[np.ndarray, np.ndarray]:
+                            n_levels: int, bins: int, trim: float,
+                            edge_weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """For ``B`` regions at once: the perimeters ``(B, L)`` and the trimmed distance distributions
     ``(B, L, bins)`` of the contours at levels ``scope · j / L``, ``j = 1..L``.
 
     ``corners (f, 3, 3)`` the faces' corner positions, ``faces (f, 3)``, ``distances (B, n)`` the field
     from each region's centre, ``scopes (B,)``. A face crosses level ``c`` when ``lo < c ≤ hi`` (its
     smallest and largest corner values); the contour's points are its segments' end points, their
-    distances taken to the contour's barycentre (all components of a level together).
+    distances taken to the contour's barycentre (all components of a level together). ``edge_weights``:
+    :func:`edge_multiplicity` of ``faces`` (or of the whole mesh, restricted to ``faces``: the same where
+    ``faces`` holds every face around a region's vertices), computed when not given.
     """
     B, L = distances.shape[0], int(n_levels)
     u = distances.shape[1]
@@ -217,18 +244,24 @@ def band_contour_statistics(corners: np.ndarray, faces: np.ndarray, distances: n
     b, f = np.take(nb, owner), np.take(nf, owner)
     # the corner values of each (region, face, level), gathered from the flat (B·u) field
     vals = np.take(distances.reshape(-1), np.take(faces, f, axis=0) + (b * u)[:, None])
-    segments = edge_segments(corners, f, vals, level_index * np.take(step, b))
+    segments, edge = edge_segments(corners, f, vals, level_index * np.take(step, b), with_edges=True)
     group = b * L + level_index - 1
     G = B * L
     chord = segments[:, 1] - segments[:, 0]
     perimeters = np.bincount(group, weights=np.sqrt(np.einsum("ij,ij->i", chord, chord)), minlength=G).reshape(B, L)
-    points = segments.reshape(-1, 3)
-    pg = np.repeat(group, 2)
-    n_points = np.maximum(np.bincount(pg, minlength=G), 1)
-    centre = np.stack([np.bincount(pg, weights=points[:, k], minlength=G) / n_points for k in range(3)], axis=1)
+    # each end point once per face: a point on an edge shared by faces counts once, weighted by their number
+    multiplicity = edge_multiplicity(faces) if edge_weights is None else edge_weights
+    weight = np.take(multiplicity.reshape(-1), (f * 3)[:, None] + edge).reshape(-1)
+    one = np.flatnonzero(weight)
+    weight = np.take(weight, one)
+    points = np.take(segments.reshape(-1, 3), one, axis=0)
+    pg = np.take(np.repeat(group, 2), one)
+    n_points = np.maximum(np.bincount(pg, weights=weight, minlength=G), 1)
+    centre = np.stack([np.bincount(pg, weights=points[:, k] * weight, minlength=G) / n_points for k in range(3)],
+                      axis=1)
     points -= np.take(centre, pg, axis=0)
     radii = np.sqrt(np.einsum("ij,ij->i", points, points))
-    spreads = grouped_trimmed_histograms(pg, radii, G, bins, trim).reshape(B, L, bins)
+    spreads = grouped_trimmed_histograms(pg, radii, G, bins, trim, weight).reshape(B, L, bins)
     return perimeters, spreads
 
 

@@ -41,6 +41,7 @@ WEIGHTINGS = ("area", "count")
 class _Prepared:
     magnitudes: np.ndarray      # (R, n): w_i |W_f(t, i)|
     corners: np.ndarray         # (f, 3, 3)
+    edge_weights: np.ndarray    # (f, 3): contours.edge_multiplicity of the faces
 
 
 class SGWRegion(RegionDescriptor):
@@ -100,7 +101,7 @@ class SGWRegion(RegionDescriptor):
         mags = wavelet_magnitudes(shape, self.signal, None, self.n_scales, self.lower, self.upper, self.laplacian)
         if self.weighting == "area":
             mags = mags * shape.laplacian(self.laplacian).mass[None, :]
-        return _Prepared(mags, shape.vertices[shape.faces])
+        return _Prepared(mags, shape.vertices[shape.faces], ct.edge_multiplicity(shape.faces))
 
     def _dimension(self, field: BiharmonicField, prepared: _Prepared) -> int:
         return self.n_bands * (prepared.magnitudes.shape[0] + 1 + self.bins)
@@ -111,20 +112,23 @@ class SGWRegion(RegionDescriptor):
 
     def _describe_block(self, field: BiharmonicField, prepared: _Prepared, centres: np.ndarray,
                         distances: np.ndarray, scopes: np.ndarray) -> np.ndarray:
-        return self._rows(prepared.magnitudes, prepared.corners, field.shape.faces, distances, scopes)
+        return self._rows(prepared.magnitudes, prepared.corners, field.shape.faces, prepared.edge_weights,
+                          distances, scopes)
 
     def _describe_local(self, field: BiharmonicField, prepared: _Prepared, block: LocalBlock) -> np.ndarray:
         ids, faces = local_faces(field.shape.faces, block.columns, field.n_vertices)
-        return self._rows(prepared.magnitudes[:, block.columns], prepared.corners[ids], faces, block.distances,
-                          block.scopes)
+        return self._rows(prepared.magnitudes[:, block.columns], prepared.corners[ids], faces,
+                          prepared.edge_weights[ids], block.distances, block.scopes)
 
-    def _rows(self, magnitudes: np.ndarray, corners: np.ndarray, faces: np.ndarray, distances: np.ndarray,
-              scopes: np.ndarray) -> np.ndarray:
+    def _rows(self, magnitudes: np.ndarray, corners: np.ndarray, faces: np.ndarray, edge_weights: np.ndarray,
+              distances: np.ndarray, scopes: np.ndarray) -> np.ndarray:
         """Rows ``(B, d)`` from ``distances (B, u)`` on some vertices, their ``magnitudes (R, u)`` and the
-        ``faces (f, 3)`` among them (every face with a corner inside a region), ``corners (f, 3, 3)``."""
+        ``faces (f, 3)`` among them (every face with a corner inside a region), ``corners (f, 3, 3)`` and the
+        whole mesh's :func:`~specframe_features.contours.edge_multiplicity` of those faces."""
         L = self.n_bands
         sums = ct.band_sums(distances, scopes, L, magnitudes)                       # (B, R, L)
-        perimeters, spreads = ct.band_contour_statistics(corners, faces, distances, scopes, L, self.bins, self.trim)
+        perimeters, spreads = ct.band_contour_statistics(corners, faces, distances, scopes, L, self.bins, self.trim,
+                                                         edge_weights)
         B = distances.shape[0]
         return np.hstack([sums.reshape(B, -1), perimeters, spreads.reshape(B, -1)])
 

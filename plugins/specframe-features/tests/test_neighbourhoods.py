@@ -57,6 +57,27 @@ def test_edge_segments_equal_the_sorted_corner_segments():
     assert same.all()
 
 
+def test_weighted_trimmed_histograms_equal_the_repeated_values():
+    rng = np.random.default_rng(5)
+    groups = rng.integers(0, 6, 300)
+    values = np.round(rng.gamma(2.0, size=300), 1)          # ties
+    counts = rng.integers(1, 4, 300)
+    weighted = ct.grouped_trimmed_histograms(groups, values, 7, 10, 0.05, counts)
+    repeated = ct.grouped_trimmed_histograms(np.repeat(groups, counts), np.repeat(values, counts), 7, 10, 0.05)
+    np.testing.assert_allclose(weighted, repeated, atol=1e-12)
+    for g in range(6):
+        expect = ct.trimmed_histogram(np.repeat(values, counts)[np.repeat(groups, counts) == g], 10, 0.05)
+        np.testing.assert_allclose(weighted[g], expect, atol=1e-12)
+
+
+def test_edge_multiplicity_counts_each_shared_edge_once(bumpy):
+    F = bumpy.faces
+    m = ct.edge_multiplicity(F)
+    assert m.sum() == 3 * len(F) and set(np.unique(m)) == {0, 2}       # closed manifold: pairs of faces
+    open_fan = np.array([[0, 1, 2], [0, 2, 3], [3, 2, 0]])              # a boundary, and an edge in three faces
+    np.testing.assert_array_equal(ct.edge_multiplicity(open_fan), [[1, 1, 3], [0, 2, 2], [0, 0, 0]])
+
+
 @pytest.mark.parametrize("radius", [0.15, 0.35])
 def test_local_rows_and_masks_equal_the_whole_field_computation(bumpy, radius):
     desc = SGWRegion(n_eigenvectors=80, radius=radius, n_bands=5)

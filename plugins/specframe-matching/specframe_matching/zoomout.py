@@ -1,10 +1,13 @@
-"""``zoomout``: functional maps refined by ZoomOut (Ovsjanikov et al. 2012; Melzi et al. 2019), through pyFM.
+"""``zoomout``: functional maps refined by ZoomOut (Ovsjanikov et al. 2012; Melzi et al. 2019).
 
-An adapter, not a reimplementation: the functional map is fitted and refined by the ``pyfmaps`` package
-(``pip install pyfmaps``, or ``pip install "specframe-matching[zoomout]"``), today's standard, so that a
-user compares the method with it in one command. The eigenbases handed to pyFM are specframe's own
-(cotangent Laplacian of the unit-area shape, cached in HDF5), so every matcher here works on the same
-operator and a second run reads them from the cache.
+Two engines compute the same pipeline on specframe's eigenbases (cotangent Laplacian of the unit-area
+shape, cached in HDF5, so every matcher here works on the same operator and a second run reads them):
+
+* ``engine="specframe"`` (default): :mod:`.fmap` (the descriptors and the fit, as one linear solve of the
+  quadratic energy) and :mod:`.refine` (ZoomOut, nearest neighbours in the spectral embedding);
+* ``engine="pyfm"``: the ``pyfmaps`` package (``pip install pyfmaps``, or ``pip install
+  "specframe-matching[zoomout]"``), today's standard, the peer: the tests check that both engines fit the
+  same functional map and refine it to the same vertex map.
 
 Pipeline: WKS descriptors (``n_descriptors``), a ``k_init × k_init`` functional map fitted with the
 descriptor, Laplacian-commutativity and descriptor-commutativity terms (optionally the orientation term
@@ -31,6 +34,8 @@ from specframe.plugin.params import check_float, check_int
 from .pairs import check_pairs, checked_pairs
 from .spectral import HeatKernels
 
+#: ``"specframe"``: the fit and ZoomOut of :mod:`.fmap` and :mod:`.refine`; ``"pyfm"``: pyFM's (the peer).
+ENGINES = ("specframe", "pyfm")
 INSTALL_HINT = 'functional maps need pyFM: pip install pyfmaps   (or pip install "specframe-matching[zoomout]")'
 
 
@@ -39,7 +44,8 @@ def _pyfm():
         from pyFM.functional import FunctionalMapping
         from pyFM.mesh import TriMesh
     except ImportError:
-        raise ParameterError(f"the matcher 'zoomout' is not available: {INSTALL_HINT}") from None
+        raise ParameterError(f"zoomout with engine='pyfm' is not available: {INSTALL_HINT}; "
+                             "engine='specframe' (the default) needs nothing more") from None
     return FunctionalMapping, TriMesh
 
 
@@ -56,7 +62,7 @@ def _trimesh(kernels: HeatKernels, TriMesh):
 
 
 class ZoomOutMatcher(Matcher):
-    """Functional maps + ZoomOut through pyFM (see the module doc).
+    """Functional maps + ZoomOut (see the module doc).
 
     Parameters
     ----------
@@ -79,25 +85,28 @@ class ZoomOutMatcher(Matcher):
         A matcher whose dense map is refined instead of fitting one (e.g. ``"hierarchical"``).
     subsample : int, default 2000
         A pair with a mesh of more than 4 × ``subsample`` vertices runs ZoomOut's iterations on this many
-        farthest points of each (as Melzi et al. do), the final map on every vertex; 0: never. Measured on
-        a 15k-vertex pair (horse decimated, against a bent copy): 118 s → 21.5 s with the bases cached
-        (load ~2 and ~4 respectively), mean geodesic error 0.0069 → 0.0063 √area.
+        farthest points of each (as Melzi et al. do), the final map on every vertex; 0: never
+        (docs/benchmarks.md#matching has the seconds on a 15k-vertex pair).
+    engine : {"specframe", "pyfm"}, default "specframe"
+        Whose fit and ZoomOut run (module doc); ``"pyfm"`` needs the ``pyfmaps`` package.
     """
 
     name = "zoomout"
-    summary = "functional maps refined by ZoomOut (pyFM), optionally from landmarks or an initial map"
+    summary = "functional maps refined by ZoomOut, optionally from landmarks or an initial map"
 
     def __init__(self, n_eigenvectors: int = 150, k_init: int = 30, iterations: int = 70,
                  n_descriptors: int = 100, descriptor_step: int = 5, w_descr: float = 1.0, w_lap: float = 0.01, w_dcomm: float = 0.1,
                  w_orient: float = 0.0, landmarks=None, guide: str | None = None, initial: str | None = None,
-                 subsample: int = 2000):
+                 subsample: int = 2000, engine: str = "specframe"):
         check_int("n_eigenvectors", n_eigenvectors, low=4, owner=self.name)
         check_int("k_init", k_init, low=2, owner=self.name)
         check_int("iterations", iterations, low=0, owner=self.name)
         check_int("n_descriptors", n_descriptors, low=2, owner=self.name)
         check_int("descriptor_step", descriptor_step, low=1, owner=self.name)
         check_int("subsample", subsample, low=0, owner=self.name)
-        self.subsample = subsample
+        if engine not in ENGINES:
+            raise ParameterError(f"zoomout: engine must be one of {', '.join(map(repr, ENGINES))}, got {engine!r}")
+        self.subsample, self.engine = subsample, engine
         for key, value in (("w_descr", w_descr), ("w_lap", w_lap), ("w_dcomm", w_dcomm), ("w_orient", w_orient)):
             check_float(key, value, low=0.0, owner=self.name)
         if k_init + iterations > n_eigenvectors:
@@ -122,32 +131,80 @@ class ZoomOutMatcher(Matcher):
             return self._match(shape_a, shape_b)
 
     def _match(self, shape_a, shape_b) -> Correspondence:
-        FunctionalMapping, TriMesh = _pyfm()
-        from pyFM.refine.zoomout import mesh_zoomout_refine_p2p
-
+        # the guide first: its (larger) eigenbases are computed once and ours are read from them
+        guided = self._guided(shape_a, shape_b) if self.guide is not None else None
         ka = HeatKernels.of(shape_a, self.n_eigenvectors)
         kb = HeatKernels.of(shape_b, self.n_eigenvectors)
         if min(ka.values.size - ka.n_zero, kb.values.size - kb.n_zero) < MIN_SPECTRUM:
             return _signature_nearest(ka, kb)
         k_end = min(self.k_init + self.iterations, ka.values.size, kb.values.size)
         k0 = min(self.k_init, k_end)
+        start = None
+        if self.initial is not None:
+            start = np.asarray(_dense_of(self.initial, shape_a, shape_b), dtype=np.int64)
+        subsampled = bool(self.subsample) and max(shape_a.n_vertices, shape_b.n_vertices) > SUBSAMPLE_ABOVE * self.subsample
+        run = self._native if self.engine == "specframe" else self._pyfm_engine
+        marks = None if start is not None else self._landmarks(shape_a, shape_b, guided)
+        dense = np.asarray(run(ka, kb, marks, k0, k_end, start, subsampled), dtype=np.int64)
+        source = np.arange(dense.size, dtype=np.int64)
+        return Correspondence(source, dense.copy(), None, dense)
+
+    def _native(self, ka, kb, marks, k0, k_end, start, subsampled):
+        """The specframe engine (:mod:`.fmap`, :mod:`.refine`): the vertex map A → B."""
+        from .fmap import Descriptors, Spectrum, fit
+        from .refine import farthest_points, functional_map, vertex_map, zoomout
+
+        sa, sb = Spectrum.of(ka), Spectrum.of(kb)
+        sub_a = sub_b = None
+        if subsampled and k_end > k0:
+            sub_a, sub_b = farthest_points(sa.vertices, self.subsample), farthest_points(sb.vertices, self.subsample)
+        if start is None:
+            lm_a, lm_b = (None, None) if marks is None else (marks[:, 0], marks[:, 1])
+            k_descr = min(k_end, DESCRIPTOR_EIGENVECTORS)
+            da = Descriptors(sa, k_descr, self.n_descriptors, self.descriptor_step, lm_a)
+            db = Descriptors(sb, k_descr, self.n_descriptors, self.descriptor_step, lm_b)
+            C = fit(sa, sb, da, db, k0, w_descr=self.w_descr, w_lap=self.w_lap, w_dcomm=self.w_dcomm,
+                    w_orient=self.w_orient)
+            if k_end == k0:
+                return vertex_map(C, sa.vectors, sb.vectors)
+            if sub_a is None:
+                start = vertex_map(C, sa.vectors, sb.vectors)
+            else:                    # ZoomOut's first step (the fitted map's own k0 projection) on the samples
+                phi_a, phi_b = sa.vectors[sub_a], sb.vectors[sub_b]
+                C = functional_map(vertex_map(C, phi_a, phi_b), phi_a[:, :k0], phi_b[:, :k0], None)
+        elif k_end == k0:
+            return start
+        if start is not None:
+            C = functional_map(start, sa.vectors[:, :k0], sb.vectors[:, :k0], sa.mass)
+        if sub_a is not None:
+            C = zoomout(C, sa.vectors[sub_a], sb.vectors[sub_b], k_end)
+        else:
+            C = zoomout(C, sa.vectors, sb.vectors, k_end, mass_a=sa.mass)
+        return vertex_map(C, sa.vectors, sb.vectors)
+
+    def _pyfm_engine(self, ka, kb, marks, k0, k_end, start, subsampled):
+        """The pyFM engine (the peer): the vertex map A → B."""
+        FunctionalMapping, TriMesh = _pyfm()
+        from pyFM.refine.zoomout import mesh_zoomout_refine_p2p
+
+        from .refine import farthest_points
+
         # pyFM maps mesh2 → mesh1 (p2p_21): mesh1 = B, mesh2 = A gives the image in B of every vertex of A
         mesh_b, mesh_a = _trimesh(kb, TriMesh), _trimesh(ka, TriMesh)
-        if self.initial is not None:
-            start = _dense_of(self.initial, shape_a, shape_b)
-            p2p = np.asarray(start, dtype=np.int64)
+        if start is not None:
+            p2p = start
         else:
             model = FunctionalMapping(mesh_b, mesh_a)
-            marks = self._landmarks(shape_a, shape_b)
-            model.preprocess(n_descr=self.n_descriptors, descr_type="WKS", landmarks=marks,
+            model.preprocess(n_descr=self.n_descriptors, descr_type="WKS",
+                             landmarks=None if marks is None else marks[:, ::-1].copy(),
                              subsample_step=self.descriptor_step,
                              k_process=min(mesh_a.eigenvalues.size, mesh_b.eigenvalues.size),
-                             k_descr=min(k_end, 128))
+                             k_descr=min(k_end, DESCRIPTOR_EIGENVECTORS))
             model.fit(K=(k0, k0), w_descr=self.w_descr, w_lap=self.w_lap, w_dcomm=self.w_dcomm,
                       w_orient=self.w_orient)
             p2p = np.asarray(model.get_p2p(), dtype=np.int64)
         if k_end > k0:
-            if self.subsample and max(shape_a.n_vertices, shape_b.n_vertices) > SUBSAMPLE_ABOVE * self.subsample:
+            if subsampled:
                 from pyFM.spectral import mesh_FM_to_p2p
 
                 sub = (farthest_points(kb.shape.vertices, self.subsample), farthest_points(ka.shape.vertices, self.subsample))
@@ -155,25 +212,30 @@ class ZoomOutMatcher(Matcher):
                 p2p = mesh_FM_to_p2p(fm, mesh_b, mesh_a)
             else:
                 _, p2p = mesh_zoomout_refine_p2p(p2p, mesh_b, mesh_a, k0, nit=k_end - k0, step=1, return_p2p=True)
-        dense = np.asarray(p2p, dtype=np.int64)
-        source = np.arange(dense.size, dtype=np.int64)
-        return Correspondence(source, dense.copy(), None, dense)
+        return p2p
 
-    def _landmarks(self, shape_a, shape_b):
-        """``(p, 2)`` landmark pairs for pyFM (column 0 on B = mesh1, column 1 on A = mesh2), or None."""
+    def _guided(self, shape_a, shape_b):
+        from specframe.plugin.registry import resolve
+
+        corr = resolve("matcher", self.guide).match(shape_a, shape_b)
+        return np.stack([corr.source, corr.target], axis=1).astype(np.int64)
+
+    def _landmarks(self, shape_a, shape_b, guided):
+        """``(p, 2)`` landmark pairs (column 0 on A, column 1 on B, sorted, unique): the given ones and the
+        guide's ``guided``; or None."""
         pairs = []
         if self.landmarks is not None:
             pairs.append(checked_pairs(self.landmarks, shape_a.n_vertices, shape_b.n_vertices))
-        if self.guide is not None:
-            from specframe.plugin.registry import resolve
-
-            corr = resolve("matcher", self.guide).match(shape_a, shape_b)
-            pairs.append(np.stack([corr.source, corr.target], axis=1).astype(np.int64))
+        if guided is not None:
+            pairs.append(guided)
         pairs = [p for p in pairs if len(p)]
         if not pairs:
             return None
-        both = np.unique(np.vstack(pairs), axis=0)
-        return both[:, ::-1].copy()
+        return np.unique(np.vstack(pairs), axis=0)
+
+
+#: Eigenfunctions the WKS descriptors use at most (pyFM's default ``k_descr``).
+DESCRIPTOR_EIGENVECTORS = 128
 
 
 #: Fewer non-zero eigenpairs than this on either shape (a mesh of a handful of vertices) leave no room for a
@@ -197,18 +259,6 @@ def _signature_nearest(ka: HeatKernels, kb: HeatKernels) -> Correspondence:
 
 #: ZoomOut subsamples only meshes of more than this many times ``subsample`` vertices.
 SUBSAMPLE_ABOVE = 4
-
-
-def farthest_points(V: np.ndarray, count: int) -> np.ndarray:
-    """``count`` vertex ids by farthest-point sampling in space from vertex 0 (sorted)."""
-    count = min(int(count), V.shape[0])
-    chosen = np.empty(count, dtype=np.int64)
-    chosen[0] = 0
-    dist = np.linalg.norm(V - V[0], axis=1)
-    for i in range(1, count):
-        chosen[i] = int(np.argmax(dist))
-        np.minimum(dist, np.linalg.norm(V - V[chosen[i]], axis=1), out=dist)
-    return np.sort(chosen)
 
 
 def _dense_of(name: str, shape_a, shape_b) -> np.ndarray:

@@ -8,6 +8,7 @@ adds the three commands to the ``specframe`` command line, with the options ever
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +20,21 @@ from specframe.plugin.hooks import hookimpl
 EPILOG_INPAINT = """examples:
   specframe inpaint cow.obj --missing 0.2 --seed 0 -o cow-inpainted.obj --report
   specframe inpaint cow.obj --missing 0.5 --method lsm -o lsm.obj --json
-  specframe inpaint scan.ply --unknown bad-vertices.txt --method sparse_smooth -o fixed.ply
-  specframe inpaint fandisk.obj --missing 0.2 --dictionary mhb --dictionary-param fraction=0.5 --solver omp -o f.obj
+  specframe inpaint scan.ply --unknown bad-vertices.txt -o fixed.ply
+  specframe inpaint fandisk.obj --missing 0.2 --method sparse --dictionary-param fraction=0.5 --solver omp -o f.obj
 
-methods: sparse (the dissertation: l1 on the MHB of the graph Laplacian; any dictionary/solver),
-sparse_smooth (sparse estimate + thin-plate interpolation of its residual), lsm (least-squares meshes,
-w = 1000), harmonic, thin_plate (bi-Laplacian). The positions of unknown vertices are never read.
+methods (what each is best at, docs/benchmarks.md#inpainting):
+  joint (default)  one objective: data fit + frequency-weighted l1 on the MHB + Laplacian energy,
+                   plus the thin-plate interpolation of its residual, parameters by cross-validation
+                   on held-back known vertices; the lowest or tied-lowest RMSE measured on random
+                   missing vertices and on damaged regions (it falls back to thin-plate when the
+                   dictionary does not help on the held-back vertices)
+  sparse           the dissertation (l1 on the MHB; any --dictionary/--solver): sparse codes, not accuracy
+  sparse_smooth    sparse estimate + thin-plate interpolation of its residual
+  lsm              least-squares meshes (w = 1000): fast smooth recovery, a fraction of a second at 48k vertices
+  thin_plate       bi-Laplacian interpolation (LSM's limit); harmonic: membrane (flat patches)
+--mode auto runs joint/sparse on local patches (one per damaged region, its own dictionary) above
+5000 vertices, on the whole mesh below. The positions of unknown vertices are never read.
 The RMSE is over the unknown vertices, against their input positions, after scaling the input into
 the unit cube: with --missing the input is the truth, so it is the method's error metric."""
 
@@ -41,9 +51,11 @@ EPILOG_HOLES = """examples:
   specframe fill-holes scan.ply --max-hole-edges 200 --keep-longest -o filled.ply
   specframe fill-holes mesh.obj --method cgal -o cgal.obj        # CGAL's refine-and-fair (pip install cgal)
 
-methods: sparse (Liepa triangulation and refinement, then the inserted vertices by sparse recovery
-with the original vertices known), thin_plate (the same patches, bi-Laplacian fairing), cgal (CGAL's
-triangulate_refine_and_fair_hole). Every filled hole is checked: no boundary edge left, manifold,
+methods: joint (default: Liepa triangulation and refinement, then the inserted vertices by the joint
+recovery with the original vertices known, on a local patch per hole), sparse (the dissertation's
+sparse recovery), sparse_smooth, thin_plate (the same patches, bi-Laplacian fairing), cgal (CGAL's
+triangulate_refine_and_fair_hole, cotangent fairing: the closest to the original surface measured on
+cut disks; needs pip install cgal and a manifold mesh). Every filled hole is checked: no boundary edge left, manifold,
 no self-intersection; a hole that fails is reported with its size and place and left open."""
 
 
@@ -60,11 +72,16 @@ def _add_mesh_io(p: argparse.ArgumentParser) -> None:
 
 
 def _add_pipeline_options(p: argparse.ArgumentParser) -> None:
-    from specframe_inpainting.inpaint import DEFAULT_FRACTION, DEFAULT_MAX_EIGENVECTORS, METHODS
+    from specframe_inpainting.inpaint import DEFAULT_FRACTION, DEFAULT_MAX_EIGENVECTORS, DEFAULT_METHOD, METHODS
 
-    p.add_argument("--method", default="sparse", choices=METHODS, help="inpainting method (default sparse)")
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=METHODS,
+                   help=f"inpainting method (default {DEFAULT_METHOD}; see below)")
+    p.add_argument("--mode", default="auto", choices=["auto", "global", "local"],
+                   help="one dictionary of the whole mesh, one per damaged region (local patches), or auto: "
+                        "local above 5000 vertices for joint/sparse/sparse_smooth")
     p.add_argument("--dictionary", default="mhb", help="dictionary of the sparse methods (default mhb)")
-    p.add_argument("--solver", default="l1", help="solver of the sparse methods (default l1)")
+    p.add_argument("--solver", default="l1", help="solver of the sparse methods (default l1; joint solves its own "
+                                                  "objective by coordinate descent)")
     p.add_argument("--fraction", type=float, default=None,
                    help=f"MHB size as a fraction of the vertices, in (0, 1] (default {DEFAULT_FRACTION}, at most "
                         f"{DEFAULT_MAX_EIGENVECTORS} eigenvectors)")
@@ -147,7 +164,27 @@ def _pipeline_kwargs(args) -> dict:
     if args.fraction is not None:
         dparams["fraction"] = args.fraction
     return dict(method=args.method, dictionary=args.dictionary, dictionary_params=dparams, solver=args.solver,
-                solver_params=parse_params(args.solver_param, "solver"), channels=args.channels)
+                solver_params=parse_params(args.solver_param, "solver"), channels=args.channels, mode=args.mode)
+
+
+def _progress(args, desc: str):
+    """``(update(done, total), close())``: a tqdm bar on stderr, silent with --json or off a terminal."""
+    from tqdm import tqdm
+
+    bar = None
+
+    def update(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, desc=desc, unit="patch" if total > 1 else "step", file=sys.stderr,
+                       disable=True if getattr(args, "json", False) else None, leave=False)
+        bar.update(done - bar.n)
+
+    def close() -> None:
+        if bar is not None:
+            bar.close()
+
+    return update, close
 
 
 def _finish(args, mesh, result, extra: dict, title: str):
@@ -208,7 +245,11 @@ def cmd_inpaint(args):
     else:
         unknown = read_vertex_file(args.unknown, mesh.n_vertices)
         _check_split(unknown, f"--unknown {args.unknown}")
-    result = inpaint(mesh, ~unknown, truth=mesh.vertices, **kwargs)
+    update, close = _progress(args, f"inpaint ({args.method})")
+    try:
+        result = inpaint(mesh, ~unknown, truth=mesh.vertices, progress=update, **kwargs)
+    finally:
+        close()
     extra = {"missing": args.missing, "seed": args.seed, "unknown_file": args.unknown}
     return _finish(args, mesh, result, extra, f"{args.method}: {int(unknown.sum()):,} unknown")
 
@@ -223,7 +264,11 @@ def cmd_repair(args):
     kwargs = _pipeline_kwargs(args)
     mesh = load_mesh(args.mesh, args.merge_vertices)
     region = parse_region(args.region, mesh, allow_all=False)
-    result = inpaint(mesh, ~region, truth=mesh.vertices, **kwargs)
+    update, close = _progress(args, f"repair ({args.method})")
+    try:
+        result = inpaint(mesh, ~region, truth=mesh.vertices, progress=update, **kwargs)
+    finally:
+        close()
     return _finish(args, mesh, result, {"region": describe_region(region, mesh)}, f"{args.method}: region replaced")
 
 
@@ -240,9 +285,15 @@ def cmd_fill_holes(args):
     _check_files(args)
     kwargs = _pipeline_kwargs(args)
     method = kwargs.pop("method")
+    if kwargs["mode"] == "auto":  # holes are damaged regions: one local patch each (fill_and_inpaint's default)
+        kwargs.pop("mode")
     mesh = load_mesh(args.mesh, args.merge_vertices)
-    result = fill_and_inpaint(mesh, method=method, max_edges=args.max_hole_edges, keep_longest=args.keep_longest,
-                              **kwargs)
+    update, close = _progress(args, f"fill-holes ({method})")
+    try:
+        result = fill_and_inpaint(mesh, method=method, max_edges=args.max_hole_edges, keep_longest=args.keep_longest,
+                                  progress=update, **kwargs)
+    finally:
+        close()
     path = result.mesh.save(args.output)
     data = {"mesh": mesh.source, "method": method, "output": str(path), **result.to_dict()}
     lines = [f"wrote {path}", result.fill.summary()]
@@ -289,8 +340,8 @@ def specframe_add_commands(subparsers) -> None:
     p.add_argument("--max-hole-edges", type=int, default=None, help="leave loops with more edges open (3 or more)")
     p.add_argument("--keep-longest", action="store_true", help="leave the longest loop open (an intended boundary)")
     _add_pipeline_options(p)
-    p.set_defaults(handler=cmd_fill_holes, method="sparse")
+    p.set_defaults(handler=cmd_fill_holes, method="joint")
     for action in p._actions:  # fill-holes has its own method choices
         if action.dest == "method":
-            action.choices = ["sparse", "sparse_smooth", "thin_plate", "cgal"]
-            action.help = "sparse (default), sparse_smooth, thin_plate or cgal (CGAL's refine and fair)"
+            action.choices = ["joint", "sparse", "sparse_smooth", "thin_plate", "cgal"]
+            action.help = "joint (default), sparse, sparse_smooth, thin_plate or cgal (CGAL's refine and fair)"

@@ -3,6 +3,11 @@
 ``inpaint(mesh, known)`` estimates the coordinates of the unknown vertices (``known`` is an ``(n,)``
 bool mask, True = the position is trusted) by one of:
 
+* ``"joint"`` (the default) — one objective for the coefficients in a dictionary built from the
+  connectivity (default ``mhb``): data fit on the known rows + a frequency-weighted l1 penalty + a
+  Laplacian energy, solved together by coordinate descent, plus the thin-plate interpolation of what
+  it leaves unexplained; ``λ₁``, ``λ₂`` (and whether the dictionary is used at all) chosen by
+  cross-validation on held-back known vertices (:mod:`specframe_inpainting.joint`);
 * ``"sparse"`` — the method of the dissertation (section 4.4.2): the coefficients of the whole shape
   in a dictionary built from the **connectivity** (default ``mhb``, the first ``fraction`` = 30 % of
   the graph Laplacian's eigenvectors, at most 2000 unless sized, section 4.4.4: "20 % to 50 %") are estimated from the known rows
@@ -19,6 +24,10 @@ The input positions of unknown vertices are meaningless and never used: every op
 from the connectivity (the dictionaries on a copy of the mesh whose positions are all zero, so the
 eigenbasis is also cached by connectivity alone), and the fits use the known rows only. A dictionary
 that depends on the vertex positions (e.g. ``laplacian="cotangent"``) is refused.
+
+``mode``: ``"global"`` (one dictionary of the whole mesh), ``"local"`` (one per damaged region, its
+own patch and Laplacian: :mod:`specframe_inpainting.local`) or ``"auto"`` (local for the dictionary
+methods above :data:`specframe_inpainting.local.GLOBAL_MAX_VERTICES` used vertices).
 
 Every connected component of the mesh must hold a known vertex (else nothing can estimate it): one
 check, :func:`specframe_inpainting.baselines.check_anchored`, refuses such a request for every method,
@@ -43,7 +52,13 @@ from specframe.mesh.topology import referenced
 from specframe.plugin.params import did_you_mean
 
 #: The inpainting methods, by name.
-METHODS = ("sparse", "sparse_smooth", "lsm", "harmonic", "thin_plate")
+METHODS = ("joint", "sparse", "sparse_smooth", "lsm", "harmonic", "thin_plate")
+#: The default method (the best measured: docs/benchmarks.md#inpainting).
+DEFAULT_METHOD = "joint"
+#: The methods that build a dictionary (the others are sparse linear systems of the whole mesh).
+DICTIONARY_METHODS = ("joint", "sparse", "sparse_smooth")
+#: The largest dense dictionary (bytes) the joint method materializes.
+JOINT_MAX_BYTES = 2 * 2**30
 #: Default size of the MHB dictionary as a fraction of the vertices (the method: 20–50 %) ...
 DEFAULT_FRACTION = 0.3
 #: ... and at most this many eigenvectors unless a size is given (the method used 1000–4000: an
@@ -70,6 +85,9 @@ class InpaintReport:
     max_error: float = float("nan")
     seconds: float = 0.0
     seconds_by_stage: dict[str, float] = field(default_factory=dict)
+    mode: str = "global"
+    n_patches: int = 0
+    choices: list = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -82,6 +100,10 @@ class InpaintReport:
         if np.isfinite(self.rmse):
             lines.append(f"RMSE (unit cube)   {self.rmse:.4e} over the unknown vertices "
                          f"({self.rmse_per_coordinate:.4e} per coordinate; max {self.max_error:.4e})")
+        if self.mode == "local":
+            lines.append(f"mode               local: {self.n_patches} patches")
+        for c in self.choices[:5]:
+            lines.append(f"cross-validation   {c}")
         lines.append(f"seconds            {self.seconds:.2f} ("
                      + ", ".join(f"{k} {v:.2f}" for k, v in self.seconds_by_stage.items()) + ")")
         return "\n".join(lines)
@@ -143,21 +165,37 @@ def check_known(known, n: int) -> np.ndarray:
     return mask
 
 
-def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, dictionary_params: dict,
-            solver: str, solver_params: dict, channels: str, cache, stages: dict):
-    """``(Φα̂ (n, 3), code, dictionary size)`` fitted on the known rows."""
+def _dictionary(mesh: Mesh, dictionary: str, dictionary_params: dict, cache, stages: dict):
+    """``(atoms, used, shape)``: the dictionary built on the used vertices' connectivity (positions zero)."""
     from specframe.plugin import registry
     from specframe.spectral.shape import Shape
 
     params = dict(dictionary_params)
+    used = referenced(mesh.faces, mesh.n_vertices)  # an unknown vertex no face uses: refused by check_anchored
     if dictionary in ("mhb", "sgw_mhb") and not {"fraction", "n_eigenvectors"} & set(params):
-        n_used = int(referenced(mesh.faces, mesh.n_vertices).sum())
-        params["n_eigenvectors"] = max(1, min(DEFAULT_MAX_EIGENVECTORS, int(round(DEFAULT_FRACTION * n_used))))
+        params["n_eigenvectors"] = max(1, min(DEFAULT_MAX_EIGENVECTORS, int(round(DEFAULT_FRACTION * used.sum()))))
     dic = registry.create("dictionary", dictionary, **params)
     if not dic.get_tags().get("connectivity_only", False):
         raise ParameterError(f"dictionary {dictionary!r} with {params} depends on the vertex positions, but the "
                              "positions of unknown vertices are meaningless: use a connectivity-only dictionary "
                              "(for the spectral dictionaries laplacian='graph', the default)")
+    # Vertices no face uses carry no connectivity: each would be a zero eigenvalue of the graph
+    # Laplacian taking an atom of the dictionary. The dictionary lives on the used vertices only.
+    index = np.cumsum(used) - 1
+    faces = index[np.asarray(mesh.faces)]
+    t0 = time.perf_counter()
+    shape = Shape(Mesh(np.zeros((int(used.sum()), 3)), faces), cache=cache)
+    atoms = dic.build(shape)
+    stages["decomposition"] = stages.get("decomposition", 0.0) + time.perf_counter() - t0
+    return atoms, used, faces
+
+
+def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, dictionary_params: dict,
+            solver: str, solver_params: dict, channels: str, cache, stages: dict):
+    """``(Φα̂ (n, 3), code, dictionary size)`` fitted on the known rows."""
+    from specframe.plugin import registry
+    from specframe._util.threads import limited_blas
+
     sparams = dict(solver_params)
     solver_cls = registry.get("solver", solver)
     if channels == "joint":
@@ -167,20 +205,10 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
             raise ParameterError(f"channels='joint' needs a solver with one support for x, y, z; {solver!r} codes "
                                  "each channel on its own (use somp, smp, sormp, or l1)")
     sol = registry.create("solver", solver, **sparams)
-    from specframe._util.threads import limited_blas
-
     # The library's BLAS policy (one thread unless configured): the solvers' many (n × k)-by-(k × 3)
     # products are memory bound.
-    # Vertices no face uses carry no connectivity: each would be a zero eigenvalue of the graph
-    # Laplacian taking an atom of the dictionary. The dictionary lives on the used vertices only.
-    used = referenced(mesh.faces, mesh.n_vertices)  # an unknown vertex no face uses: refused by check_anchored
-    index = np.cumsum(used) - 1
-    faces = index[np.asarray(mesh.faces)]
     with limited_blas():
-        t0 = time.perf_counter()
-        shape = Shape(Mesh(np.zeros((int(used.sum()), 3)), faces), cache=cache)
-        atoms = dic.build(shape)
-        stages["decomposition"] = time.perf_counter() - t0
+        atoms, used, _ = _dictionary(mesh, dictionary, dictionary_params, cache, stages)
         t1 = time.perf_counter()
         rows = np.flatnonzero(known[used])
         code = sol.solve(atoms, Y[used], rows=rows)
@@ -189,6 +217,39 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
         estimate[used] = cols @ code.coefficients
         stages["solve"] = time.perf_counter() - t1
     return estimate, code, int(atoms.shape[1])
+
+
+def _joint(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, dictionary_params: dict,
+           joint_params: dict, cache, stages: dict):
+    """``(estimate (n, 3), JointChoice, dictionary size)`` of the joint objective (:mod:`.joint`)."""
+    from specframe._util.threads import limited_blas
+
+    with limited_blas():  # one BLAS thread unless configured: the machine's cores may be shared
+        return _joint_fit(mesh, known, Y, dictionary, dictionary_params, joint_params, cache, stages)
+
+
+def _joint_fit(mesh, known, Y, dictionary, dictionary_params, joint_params, cache, stages):
+    from specframe.spectral.laplacian import graph_laplacian
+    from specframe_inpainting.joint import joint_estimate
+
+    atoms, used, faces = _dictionary(mesh, dictionary, dictionary_params, cache, stages)
+    t1 = time.perf_counter()
+    n_used, m = int(used.sum()), int(atoms.shape[1])
+    if hasattr(atoms, "vectors"):
+        Phi, freq = np.asarray(atoms.vectors), np.asarray(atoms.eigenvalues)
+    else:
+        if 8 * n_used * m > JOINT_MAX_BYTES:
+            raise ParameterError(f"method 'joint': the dictionary {dictionary!r} has {m} atoms on {n_used} vertices "
+                                 f"({8 * n_used * m / 2**30:.1f} GiB dense): use mode='local' or a smaller dictionary")
+        Phi = atoms.atoms(np.arange(m))
+        W = graph_laplacian(faces, n_used).stiffness
+        freq = np.einsum("ij,ij->j", Phi, W @ Phi) / np.maximum(np.einsum("ij,ij->j", Phi, Phi), 1e-300)
+    k_used = known[used]
+    X, choice = joint_estimate(faces, n_used, k_used, Y[used][k_used], Phi, freq, **joint_params)
+    estimate = Y.copy()
+    estimate[used] = X
+    stages["solve"] = stages.get("solve", 0.0) + time.perf_counter() - t1
+    return estimate, choice, m
 
 
 def _accepts(cls, name: str) -> bool:
@@ -200,10 +261,11 @@ def _accepts(cls, name: str) -> bool:
         return False
 
 
-def inpaint(mesh: Mesh, known, *, method: str = "sparse", dictionary: str = "mhb",
+def inpaint(mesh: Mesh, known, *, method: str = DEFAULT_METHOD, dictionary: str = "mhb",
             dictionary_params: dict | None = None, solver: str = "l1", solver_params: dict | None = None,
             channels: str = "separate", lsm_weight: float = LSM_WEIGHT, truth: np.ndarray | None = None,
-            cache=None) -> InpaintResult:
+            cache=None, mode: str = "auto", joint_params: dict | None = None, patch_params: dict | None = None,
+            progress=None) -> InpaintResult:
     """Estimate the unknown vertices of ``mesh`` (see the module docstring).
 
     Parameters
@@ -211,9 +273,10 @@ def inpaint(mesh: Mesh, known, *, method: str = "sparse", dictionary: str = "mhb
     mesh : Mesh
         Its unknown rows may hold anything (they are never read).
     known : (n,) bool mask or indices of the known vertices
-    method : one of :data:`METHODS`
+    method : one of :data:`METHODS` (default :data:`DEFAULT_METHOD`)
     dictionary, dictionary_params, solver, solver_params :
-        The sparse methods' pipeline (registry names); ``mhb`` gets ``fraction=0.3`` unless sized.
+        The dictionary methods' pipeline (registry names); ``mhb`` gets ``fraction=0.3`` unless sized.
+        ``solver`` is the ``sparse`` methods' (``joint`` solves its own objective by coordinate descent).
     channels : "separate" or "joint"
         x, y, z coded each on its own, or with one shared support (``l1(joint=True)``: the group
         lasso; or a simultaneous solver).
@@ -222,14 +285,25 @@ def inpaint(mesh: Mesh, known, *, method: str = "sparse", dictionary: str = "mhb
     truth : (n, 3), optional
         The true positions: the report then has the RMSE over the unknown vertices.
     cache : as for :class:`~specframe.spectral.shape.Shape` (``False``: no disk cache for the eigenbasis).
+    mode : "auto", "global" or "local" (module doc).
+    joint_params : dict
+        Options of :func:`specframe_inpainting.joint.joint_estimate` (``lambda2``, ``ratio``,
+        ``weight_power``, ``reweight``, ``folds``, ``holdout``, ``seed``).
+    patch_params : dict
+        ``ring`` and ``max_patch`` of :func:`specframe_inpainting.local.damage_patches`.
+    progress : callable(done, total), optional
+        Called after each patch (local mode) or once (global mode).
     """
     from specframe_inpainting import baselines
+    from specframe_inpainting.local import GLOBAL_MAX_VERTICES, MODES
 
     if method not in METHODS:
         raise ParameterError(f"unknown inpainting method {method!r}; choose one of {', '.join(METHODS)}"
                              + did_you_mean(method, METHODS))
     if channels not in ("separate", "joint"):
         raise ParameterError(f"channels must be 'separate' or 'joint', got {channels!r}")
+    if mode not in MODES:
+        raise ParameterError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     n = mesh.n_vertices
     known = check_known(known, n)
     unknown = ~known
@@ -247,39 +321,97 @@ def inpaint(mesh: Mesh, known, *, method: str = "sparse", dictionary: str = "mhb
     report = InpaintReport(method, n, int(unknown.sum()), int(known.sum()))
     code = None
     estimate = Y.copy()
+    options = dict(dictionary=dictionary, dictionary_params=dictionary_params or {}, solver=solver,
+                   solver_params=solver_params or {}, channels=channels, lsm_weight=lsm_weight, cache=cache,
+                   joint_params=joint_params or {})
     if unknown.any():
         # One check for every method, before any solve: a component without a known vertex has
         # nothing to be estimated from (the baselines' systems are singular there; the sparse fit
         # would put it anywhere, e.g. at the origin).
         baselines.check_anchored(mesh.faces, n, known)
-        if method in ("sparse", "sparse_smooth"):
-            fit, code, m = _sparse(mesh, known, Y, dictionary=dictionary, dictionary_params=dictionary_params or {},
-                                   solver=solver, solver_params=solver_params or {}, channels=channels,
-                                   cache=cache, stages=stages)
-            report.dictionary, report.solver, report.n_atoms = dictionary, solver, m
-            report.n_selected = int(np.asarray(code.support).size)
-            if method == "sparse_smooth":
-                t = time.perf_counter()
-                residual = np.where(known[:, None], Y - fit, 0.0)
-                fit = fit + baselines.thin_plate_interpolation(mesh.faces, n, known, residual)
-                stages["smoothing"] = time.perf_counter() - t
-            estimate[unknown] = fit[unknown]
+        local = mode == "local" or (mode == "auto" and method in DICTIONARY_METHODS
+                                    and int(referenced(mesh.faces, n).sum()) > GLOBAL_MAX_VERTICES)
+        if local:
+            report.mode = "local"
+            code = _local(mesh, known, Y, estimate, method, options, patch_params or {}, report, stages, progress)
         else:
-            t = time.perf_counter()
-            if method == "lsm":
-                full = baselines.least_squares_mesh(mesh.faces, n, known, Y, weight=lsm_weight)
-            elif method == "harmonic":
-                full = baselines.harmonic_interpolation(mesh.faces, n, known, Y)
-            else:
-                full = baselines.thin_plate_interpolation(mesh.faces, n, known, Y)
-            estimate[unknown] = full[unknown]
-            stages["solve"] = time.perf_counter() - t
+            code = _global(mesh, known, Y, estimate, method, options, report, stages)
+            if progress is not None:
+                progress(1, 1)
     report.seconds = time.perf_counter() - start
     report.seconds_by_stage = stages
     if truth is not None:
         report.rmse, report.max_error = rmse_unknown(truth, estimate, unknown)
         report.rmse_per_coordinate = report.rmse / np.sqrt(3.0)
     return InpaintResult(mesh, known, estimate, report, code)
+
+
+def _global(mesh, known, Y, estimate, method, o, report, stages):
+    """One method on the whole mesh: writes the unknown rows of ``estimate``; returns the sparse code."""
+    from specframe_inpainting import baselines
+
+    n, unknown, code = mesh.n_vertices, ~known, None
+    if method == "joint":
+        fit, choice, m = _joint(mesh, known, Y, dictionary=o["dictionary"], dictionary_params=o["dictionary_params"],
+                                joint_params=o["joint_params"], cache=o["cache"], stages=stages)
+        report.dictionary, report.solver, report.n_atoms = o["dictionary"], "cd", m
+        report.n_selected = choice.n_selected
+        report.choices.append(_describe_choice(choice))
+        estimate[unknown] = fit[unknown]
+    elif method in ("sparse", "sparse_smooth"):
+        fit, code, m = _sparse(mesh, known, Y, dictionary=o["dictionary"], dictionary_params=o["dictionary_params"],
+                               solver=o["solver"], solver_params=o["solver_params"], channels=o["channels"],
+                               cache=o["cache"], stages=stages)
+        report.dictionary, report.solver, report.n_atoms = o["dictionary"], o["solver"], m
+        report.n_selected = int(np.asarray(code.support).size)
+        if method == "sparse_smooth":
+            t = time.perf_counter()
+            residual = np.where(known[:, None], Y - fit, 0.0)
+            fit = fit + baselines.thin_plate_interpolation(mesh.faces, n, known, residual)
+            stages["smoothing"] = time.perf_counter() - t
+        estimate[unknown] = fit[unknown]
+    else:
+        t = time.perf_counter()
+        if method == "lsm":
+            full = baselines.least_squares_mesh(mesh.faces, n, known, Y, weight=o["lsm_weight"])
+        elif method == "harmonic":
+            full = baselines.harmonic_interpolation(mesh.faces, n, known, Y)
+        else:
+            full = baselines.thin_plate_interpolation(mesh.faces, n, known, Y)
+        estimate[unknown] = full[unknown]
+        stages["solve"] = stages.get("solve", 0.0) + time.perf_counter() - t
+    return code
+
+
+def _describe_choice(choice) -> str:
+    if choice.lambda2 is None:
+        return "thin-plate only (the dictionary did not lower the held-back error)"
+    return f"lambda2 {choice.lambda2:g}, l1 ratio {choice.ratio:g}, {choice.n_selected} atoms used"
+
+
+def _local(mesh, known, Y, estimate, method, o, patch_params, report, stages, progress):
+    """The method on each damage patch (:mod:`.local`): writes the patches' own unknown rows."""
+    from specframe_inpainting.local import damage_patches
+
+    t = time.perf_counter()
+    patches = damage_patches(mesh.faces, mesh.n_vertices, known, **patch_params)
+    stages["patches"] = time.perf_counter() - t
+    report.n_patches = len(patches)
+    for i, patch in enumerate(patches):
+        sub_known = known[patch.vertices]
+        sub = Mesh(Y[patch.vertices], patch.faces)
+        sub_report = InpaintReport(method, sub.n_vertices, int((~sub_known).sum()), int(sub_known.sum()))
+        sub_estimate = Y[patch.vertices].copy()
+        _global(sub, sub_known, Y[patch.vertices], sub_estimate, method, o, sub_report, stages)
+        rows = patch.vertices[patch.own]
+        estimate[rows] = sub_estimate[patch.own]
+        report.dictionary, report.solver = sub_report.dictionary, sub_report.solver
+        report.n_atoms += sub_report.n_atoms
+        report.n_selected += sub_report.n_selected
+        report.choices.extend(sub_report.choices)
+        if progress is not None:
+            progress(i + 1, len(patches))
+    return None
 
 
 @dataclass
@@ -299,15 +431,16 @@ class FilledMesh:
         return out
 
 
-def fill_and_inpaint(mesh: Mesh, *, method: str = "sparse", max_edges: int | None = None,
+def fill_and_inpaint(mesh: Mesh, *, method: str = DEFAULT_METHOD, max_edges: int | None = None,
                      keep_longest: bool = False, **inpaint_options) -> FilledMesh:
     """Algorithm 2 of the method: find the holes, triangulate and refine them (Liepa), then estimate
     the inserted vertices by ``inpaint`` with every original vertex known.
 
-    ``method``: ``"sparse"`` (default), ``"sparse_smooth"``, ``"thin_plate"``, ``"lsm"``,
+    ``method``: ``"joint"`` (default), ``"sparse"``, ``"sparse_smooth"``, ``"thin_plate"``, ``"lsm"``,
     ``"harmonic"`` (the estimate of the inserted vertices), or ``"cgal"`` (CGAL's
     ``triangulate_refine_and_fair_hole``, which places them itself). ``inpaint_options`` go to
-    :func:`inpaint` (dictionary, solver, ...).
+    :func:`inpaint` (dictionary, solver, mode, progress, ...); the dictionary methods default to
+    ``mode="local"`` here (one patch per hole: the cost grows with the holes, not with the mesh).
     """
     from specframe_inpainting.holes import fill_holes
 
@@ -316,6 +449,10 @@ def fill_and_inpaint(mesh: Mesh, *, method: str = "sparse", max_edges: int | Non
     filled = fill_holes(mesh, method="cgal" if method == "cgal" else "liepa", max_edges=max_edges,
                         keep_longest=keep_longest, fair=method == "cgal")
     if method == "cgal" or not filled.new_vertices.any():
+        if inpaint_options.get("progress") is not None:
+            inpaint_options["progress"](1, 1)
         return FilledMesh(filled.mesh, filled, None)
+    if method in DICTIONARY_METHODS:  # each hole is a damaged region: its own patch and dictionary
+        inpaint_options.setdefault("mode", "local")
     result = inpaint(filled.mesh, ~filled.new_vertices, method=method, **inpaint_options)
     return FilledMesh(result.result_mesh, filled, result.report)

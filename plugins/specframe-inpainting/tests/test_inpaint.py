@@ -33,16 +33,16 @@ def test_exact_recovery_of_a_sparse_shape_from_half_of_its_vertices(bumpy):
     damaged = truth.copy()
     damaged[unknown] = 1e6  # the unknown inputs must not matter
     mesh = Mesh(damaged, bumpy.faces)
-    result = inpaint(mesh, ~unknown, solver="omp", solver_params={}, truth=truth)
+    result = inpaint(mesh, ~unknown, method="sparse", solver="omp", solver_params={}, truth=truth)
     assert result.report.rmse < 1e-8
     assert result.report.n_atoms == k
-    result = inpaint(mesh, ~unknown, truth=truth, solver="l1", solver_params={"alpha": 1e-6, "tol": 1e-10})
+    result = inpaint(mesh, ~unknown, method="sparse", truth=truth, solver="l1", solver_params={"alpha": 1e-6, "tol": 1e-10})
     assert result.report.rmse < 1e-3 * np.abs(truth).max()
 
 
 def test_recovery_error_decreases_as_more_vertices_are_known():
     mesh = shapes.bumpy_sphere(2)
-    errors = [inpaint(mesh, ~random_unknown(mesh.n_vertices, r, seed=0), truth=mesh.vertices).report.rmse
+    errors = [inpaint(mesh, ~random_unknown(mesh.n_vertices, r, seed=0), method="sparse", truth=mesh.vertices).report.rmse
               for r in (0.6, 0.4, 0.2, 0.05)]
     for a, b in zip(errors, errors[1:]):
         assert b < a * 1.05, errors
@@ -82,19 +82,19 @@ def test_bad_requests_are_clear(bumpy):
     with pytest.raises(ParameterError, match="shape"):
         inpaint(bumpy, known[:-1])
     with pytest.raises(ParameterError, match="one support"):
-        inpaint(bumpy, known, solver="omp", channels="joint")
+        inpaint(bumpy, known, method="sparse", solver="omp", channels="joint")
 
 
 def test_joint_channels_use_one_support(bumpy):
     known = ~random_unknown(bumpy.n_vertices, 0.2, seed=3)
-    joint = inpaint(bumpy, known, channels="joint", truth=bumpy.vertices)
+    joint = inpaint(bumpy, known, method="sparse", channels="joint", truth=bumpy.vertices)
     coefs = joint.code.coefficients
     assert np.all((np.abs(coefs) > 0).sum(axis=1) == 3)  # a selected atom is used by x, y and z
 
 
 def test_sparse_smooth_is_at_least_as_good_as_plain_sparse_on_random_vertices(bumpy):
     known = ~random_unknown(bumpy.n_vertices, 0.2, seed=4)
-    plain = inpaint(bumpy, known, truth=bumpy.vertices).report.rmse
+    plain = inpaint(bumpy, known, method="sparse", truth=bumpy.vertices).report.rmse
     smooth = inpaint(bumpy, known, method="sparse_smooth", truth=bumpy.vertices).report.rmse
     assert smooth < plain
 
@@ -122,8 +122,8 @@ def test_vertices_no_face_uses_take_no_atom_and_cannot_be_unknown():
     mesh = Mesh(np.vstack([base.vertices, extra]), base.faces)
     unknown = np.zeros(mesh.n_vertices, dtype=bool)
     unknown[:base.n_vertices] = random_unknown(base.n_vertices, 0.2, seed=5)
-    with_isolated = inpaint(mesh, ~unknown, solver="omp", truth=mesh.vertices)
-    alone = inpaint(base, ~unknown[:base.n_vertices], solver="omp", truth=base.vertices)
+    with_isolated = inpaint(mesh, ~unknown, method="sparse", solver="omp", truth=mesh.vertices)
+    alone = inpaint(base, ~unknown[:base.n_vertices], method="sparse", solver="omp", truth=base.vertices)
     np.testing.assert_allclose(with_isolated.vertices[:base.n_vertices], alone.vertices, atol=1e-9)
     np.testing.assert_array_equal(with_isolated.vertices[-2:], extra)
     assert with_isolated.report.n_atoms == alone.report.n_atoms

@@ -8,6 +8,7 @@ Solvers (registry kind ``solver``; ``registry.create("solver", name, **params)``
 ``ormp`` / ``sormp``       order-recursive matching pursuit (orthogonal least squares), per channel / M-ORMP
 ``truncation``            the first k atoms in dictionary order (Karni–Gotsman with ``mhb``) (:mod:`.truncation`)
 ``l1``                    lasso / basis pursuit denoising by FISTA with restarts and a path (:mod:`.l1`)
+``cd``                    weighted lasso on an explicit dictionary by coordinate descent (celer) (:mod:`.cd`)
 ``sklearn_omp``           scikit-learn's ``orthogonal_mp`` behind the same interface (:mod:`.sklearn_adapters`)
 ``sklearn_lasso_lars``    scikit-learn's LARS lasso (``lars_path``, the engine of ``LassoLars``)
 ========================  ==========================================================================
@@ -21,11 +22,12 @@ rows (index array or boolean mask). See README.md for the stopping conventions.
 from __future__ import annotations
 
 from ._warnings import ConvergenceWarning, PursuitWarning
+from .cd import CD
 from .greedy import MP, OMP, ORMP, SMP, SOMP, SORMP
 from .l1 import L1
 from .sklearn_adapters import SklearnLassoLars, SklearnOMP
 from .truncation import Truncation
 
 __version__ = "0.1.0"
-__all__ = ["MP", "SMP", "OMP", "SOMP", "ORMP", "SORMP", "L1", "SklearnOMP", "SklearnLassoLars", "Truncation", "PursuitWarning",
+__all__ = ["MP", "SMP", "OMP", "SOMP", "ORMP", "SORMP", "L1", "CD", "SklearnOMP", "SklearnLassoLars", "Truncation", "PursuitWarning",
            "ConvergenceWarning", "__version__"]

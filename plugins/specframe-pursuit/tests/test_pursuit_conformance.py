@@ -6,7 +6,7 @@ import numpy as np
 
 from specframe.testing import parametrize_with_checks
 
-from specframe_pursuit import L1, MP, OMP, ORMP, SMP, SOMP, SORMP, SklearnLassoLars, SklearnOMP, Truncation
+from specframe_pursuit import CD, L1, MP, OMP, ORMP, SMP, SOMP, SORMP, SklearnLassoLars, SklearnOMP, Truncation
 
 SOLVERS = [
     OMP(), OMP(correlation_dtype="float32"), SOMP(), SOMP(correlation_dtype=np.float32),
@@ -14,6 +14,7 @@ SOLVERS = [
     MP(), MP(max_iter=40), SMP(), SMP(correlation_dtype="float32"),
     L1(), L1(alpha=0.05), L1(joint=True), L1(mode="constrained", epsilon=0.1), L1(path=1, alpha=0.2),
     SklearnOMP(), SklearnOMP(precompute=True), SklearnLassoLars(), SklearnLassoLars(alpha=0.05), Truncation(),
+    CD(), CD(alpha=0.05, backend="sklearn"),
 ]
 
 

@@ -265,6 +265,82 @@ def timing_verdicts(t51: dict, label: str = "") -> list[str]:
     return out
 
 
+#: Query reuse: a collection searched from an empty cache, then again (fresh processes, same cache).
+REUSE_QUERY = "cow"
+REUSE_COLLECTION = ("cow", "fandisk", "homer", "rocker-arm", "horse-18k")
+REUSE_RUNS = (("first query (empty cache)", 0, 0.2), ("second query, another point, the same --radius", 1, 0.2),
+              ("third query, another point and --radius 0.25", 2, 0.25))
+
+
+def query_child(spec: str) -> None:
+    """Print the JSON seconds of one ``detect`` (run as ``features.py --query-child JSON``)."""
+    from specframe import Shape
+    from specframe.plugin.hooks import load_mesh
+    from specframe_features.detect import detect
+    from specframe_features.regions import Scope
+
+    job = json.loads(spec)
+    t = time.perf_counter()
+    shape = Shape(load_mesh(job["query"]))
+    point = int(job["which"]) * (shape.n_vertices // 3)
+    res = detect(shape, job["query"], point, Scope(radius=job["radius"]), job["collection"], top=10, jobs=1)
+    print("RESULT " + json.dumps({"seconds": time.perf_counter() - t, "detect": res.seconds, "point": point,
+                                  "candidates": res.n_candidates, "timings": res.timings,
+                                  "top": [[d.mesh, d.centre] for d in res.detections]}))
+
+
+def query_reuse(work: Path, t0: float) -> dict:
+    """The seconds of the queries of :data:`REUSE_RUNS` over :data:`REUSE_COLLECTION`, one fresh process each
+    on one cache (emptied first)."""
+    cache = work / "query-reuse-cache"
+    shutil.rmtree(cache, ignore_errors=True)
+    cache.mkdir(parents=True)
+    collection = [mesh_file(n, work) for n in REUSE_COLLECTION]
+    env = dict(os.environ, SPECFRAME_CACHE=str(cache))
+    runs = []
+    for label, which, radius in REUSE_RUNS:
+        spec = json.dumps({"query": mesh_file(REUSE_QUERY, work), "which": which, "radius": radius,
+                           "collection": collection})
+        proc = subprocess.run([sys.executable, __file__, "--query-child", spec], capture_output=True, text=True,
+                              env=env)
+        line = next((x for x in proc.stdout.splitlines() if x.startswith("RESULT ")), None)
+        if line is None:
+            raise RuntimeError(f"query {label!r} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
+        runs.append({"label": label, "radius": radius, "load_average": load_text(), **json.loads(line[7:])})
+        log(f"{elapsed(t0)} query reuse: {label}: {runs[-1]['seconds']:.2f} s; load {load_text()}")
+    shutil.rmtree(cache, ignore_errors=True)
+    return {"query": REUSE_QUERY, "collection": list(REUSE_COLLECTION), "runs": runs,
+            "vertices": sum(_vertex_count(p) for p in collection)}
+
+
+def _vertex_count(path: str) -> int:
+    from specframe.plugin.hooks import load_mesh
+
+    return int(load_mesh(path).n_vertices)
+
+
+def reuse_lines(reuse: dict) -> list[str]:
+    """The query-reuse paragraph of Table 5.1's section and its verdicts."""
+    first = reuse["runs"][0]["seconds"]
+    text = (f"Queries over a collection ({', '.join(reuse['collection'])}: {reuse['vertices']:,} vertices; query on "
+            f"{reuse['query']}, `Scope(radius=R)`, top 10, one process): " + "; ".join(
+                f"{r['label']}: {r['seconds']:.2f} s ({r['seconds'] / first:.0%} of the first)" for r in reuse["runs"])
+            + ". A second query reads each mesh's eigenbasis, embedding, W_f and candidates from the cache, and "
+            "the candidates' rows too when its descriptor settings (the scope fraction, n_bands) are those of an "
+            "earlier query; the region vertex sets are recomputed from the distances.")
+    return [text]
+
+
+def reuse_verdicts(reuse: dict) -> list[str]:
+    first = reuse["runs"][0]["seconds"]
+    out = []
+    for r in reuse["runs"][1:]:
+        ratio = r["seconds"] / first
+        out.append(f"{r['label']}: {r['seconds']:.2f} s = {ratio:.0%} of the first ({first:.2f} s), target ≤ 20 %: "
+                   + ("**met**" if ratio <= 0.2 else "**missed**"))
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # the collections, the queries and the candidate rows
 # --------------------------------------------------------------------------------------------
@@ -331,7 +407,7 @@ def _timed_search(path: str, desc, rate: float):
     from specframe_features.detect import _search_mesh
 
     t = time.perf_counter()
-    r = _search_mesh(path, desc, rate)
+    r = _search_mesh(path, desc, rate, reuse=False)       # the rows' own cost, never cached rows
     return r, time.perf_counter() - t
 
 
@@ -693,6 +769,8 @@ def render(results: dict) -> str:
                         f"{data['load_average']['start']} → {data['load_average']['end']}, commit {data.get('commit', '?')}"
                         if "command" in data else "") + "):")
             md += ["", intro, "", md_table(header, rows), "", "An 18,000-vertex model: " + "; ".join(notes) + "."]
+            if data.get("query_reuse"):
+                md += [""] + reuse_lines(data["query_reuse"])
         md += ["", "The method (Table 5.1; a 3.5 GHz i7, CUDA for the wavelets): 0.38 min = 23 s per 18k model "
                "(SHREC 2007), dinosaur 14K 0.33 min (eigen 0.17, W_f 0.14), dog 26K 0.69, armadillo 34K 0.97, "
                "Santa 75K 2.32; its total is about eigen + W_f, i.e. building the candidates' descriptors is not "
@@ -840,6 +918,8 @@ def render(results: dict) -> str:
         verdicts += timing_verdicts(t51, " in the full run")
     if alone:
         verdicts += timing_verdicts(alone, " alone")
+        if alone.get("query_reuse"):
+            verdicts += reuse_verdicts(alone["query_reuse"])
     if "sgw_region" in summ:
         others = {n: summ[n]["all"] for n in BASELINES if n in summ}
         beaten = [n for n, x in others.items() if summ["sgw_region"]["all"] > x]
@@ -1014,9 +1094,13 @@ def main(argv=None) -> int:
                     help="descriptors of the noise curve (default: those run but patch_spectrum, whose rows cost "
                          "about 10 s per 1,000 vertices)")
     ap.add_argument("--timing-child", metavar="PATH", help=argparse.SUPPRESS)
+    ap.add_argument("--query-child", metavar="JSON", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.timing_child:
         timing_child(args.timing_child)
+        return 0
+    if args.query_child:
+        query_child(args.query_child)
         return 0
     cfg = QUICK if args.quick else FULL
     command = "python benchmarks/features.py" + "".join(
@@ -1045,6 +1129,7 @@ def main(argv=None) -> int:
     load_start = load_text()
     if args.timing_only:
         t51 = table_51(cfg["timing"], work, cfg["cached_repeats"], t0)
+        t51["query_reuse"] = query_reuse(work, t0)
         t51.update(command=command, date=started.isoformat(timespec="seconds"), commit=commit(),
                    load_average={"start": load_start, "end": load_text()})
         results = json.loads(RESULTS.read_text(encoding="utf-8")) if RESULTS.exists() else None

@@ -29,7 +29,7 @@ import numpy as np
 from specframe.errors import ParameterError, SpecframeError
 
 from .field import BiharmonicField
-from .regions import Region, Scope, band_count, region_of, regions
+from .regions import Region, RegionDescriptor, Scope, band_count, region_of, regions
 from .sampling import DEFAULT_SAMPLING, candidate_centres, check_sampling
 
 DEFAULT_DESCRIPTOR = "sgw_region"
@@ -133,9 +133,10 @@ def mesh_name(item, index: int) -> str:
     return os.fspath(item)
 
 
-def _search_mesh(item, descriptor, sampling: float) -> dict:
+def _search_mesh(item, descriptor, sampling: float, reuse: bool = True) -> dict:
     """Candidates of one mesh (a path, a ``gen:`` spec or a Mesh): ``centres (p,)``, ``rows (p, d)``,
-    ``masks (p, ⌈n/8⌉) uint8``, or ``error``."""
+    ``masks (p, ⌈n/8⌉) uint8``, or ``error``. ``reuse``: rows kept in the cache by an earlier query with
+    the same descriptor settings are read back (see ``RegionDescriptor.describe_with_masks``)."""
     from specframe.mesh import Mesh
     from specframe.plugin.hooks import load_mesh
     from specframe.spectral.shape import Shape
@@ -144,8 +145,8 @@ def _search_mesh(item, descriptor, sampling: float) -> dict:
         shape = Shape(item if isinstance(item, Mesh) else load_mesh(item))
         field = descriptor.field(shape) if hasattr(descriptor, "field") else BiharmonicField.of(shape)
         centres = candidate_centres(field, sampling)
-        if hasattr(descriptor, "describe_with_masks"):       # one pass over the distances for both
-            rows, masks = descriptor.describe_with_masks(shape, centres)
+        if isinstance(descriptor, RegionDescriptor):          # one pass over the distances for both
+            rows, masks = descriptor.describe_with_masks(shape, centres, reuse=reuse)
         else:                                                 # a third party's descriptor: the framework's regions
             rows = descriptor.describe(shape, centres)
             fraction = float(getattr(descriptor, "radius", DEFAULT_FRACTION))

@@ -20,6 +20,7 @@ from specframe.plugin.interfaces import Descriptor
 from specframe.plugin.params import check_float, check_int
 from specframe.plugin.references import check_laplacian
 
+from .cached import cached_arrays
 from .field import DEFAULT_EIGENVECTORS, BiharmonicField, check_centres, check_vertex
 from .neighbourhoods import LocalBlock, Neighbourhoods
 
@@ -116,6 +117,41 @@ def region_of(field: BiharmonicField, point, scope: Scope) -> Region:
     return next(regions(field, [p], scope.fraction(top)))
 
 
+#: Bumped when what a region descriptor's row holds changes (cached rows of another schema are never read).
+ROW_SCHEMA = 1
+
+
+def row_key(descriptor, centres: np.ndarray) -> dict:
+    """The cache parameters of ``descriptor``'s rows at ``centres``: its class, every ``__init__``
+    parameter (a component by its ``cache_token`` or ``repr``), the centres' SHA-256 and :data:`ROW_SCHEMA`."""
+    import hashlib
+
+    def token(value):
+        if value is None or isinstance(value, (bool, int, float, str)):
+            return value
+        return value.cache_token() if hasattr(value, "cache_token") else f"{type(value).__qualname__}:{value!r}"
+
+    cls = type(descriptor)
+    return {"descriptor": f"{descriptor.name}[{cls.__module__}.{cls.__qualname__}]", "schema": ROW_SCHEMA,
+            "params": {k: token(v) for k, v in sorted(descriptor.get_params().items())},
+            "centres": hashlib.sha256(np.ascontiguousarray(centres, dtype=np.int64).tobytes()).hexdigest()}
+
+
+def region_masks(field: BiharmonicField, centres, radius: float, local: bool = True) -> np.ndarray:
+    """``(p, ⌈n/8⌉) uint8``: the vertex sets of the regions of ``radius`` around ``centres``, packed as bits
+    (``local``: from region-local blocks, else from the whole field's distances)."""
+    n = field.n_vertices
+    if not local:
+        return np.vstack([np.packbits(block <= scopes[:, None], axis=1)
+                          for _, block, _, scopes in region_blocks(field, centres, radius)] or
+                         [np.empty((0, (n + 7) // 8), np.uint8)])
+    c = check_centres(centres, n)
+    masks = np.empty((c.size, (n + 7) // 8), np.uint8)
+    for block in Neighbourhoods.of(field).blocks(c, radius, 64):
+        masks[block.positions] = np.packbits(block.masks(n), axis=1)
+    return masks
+
+
 class RegionDescriptor(Descriptor):
     """Base of the descriptors of regions of the biharmonic field (see the module doc).
 
@@ -165,11 +201,35 @@ class RegionDescriptor(Descriptor):
         (implemented where :attr:`local_rows` is set)."""
         raise NotImplementedError
 
-    def describe_with_masks(self, shape, centres) -> tuple[np.ndarray, np.ndarray]:
+    #: Whether rows may be kept in the cache and reused (:meth:`describe_with_masks` with ``reuse``): a
+    #: descriptor whose rows depend on anything but the mesh, the centres and its parameters sets False.
+    reusable_rows = True
+
+    def describe_with_masks(self, shape, centres, reuse: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """``(rows (p, d), masks (p, ⌈n/8⌉) uint8)``: the rows and, from the same distance blocks, each
-        region's vertex set packed as bits (``np.packbits``), for overlap tests without a second pass."""
+        region's vertex set packed as bits (``np.packbits``), for overlap tests without a second pass.
+
+        ``reuse``: the rows are read from the shape's cache when an earlier call with the same mesh,
+        centres and parameters (class, every ``__init__`` parameter, the row schema) stored them, and
+        stored otherwise; the masks, ``p·n/8`` bytes, are recomputed from the distances (not stored).
+        """
         field = self.field(shape)
         prepared = self._prepare(field)
+        if not (reuse and self.reusable_rows and field.shape.cache is not None):
+            return self._rows_and_masks(field, prepared, centres)
+        c = check_centres(centres, field.n_vertices)
+        made: dict[str, np.ndarray] = {}
+
+        def compute() -> dict[str, np.ndarray]:
+            made["rows"], made["masks"] = self._rows_and_masks(field, prepared, c)
+            return {"rows": made["rows"]}
+
+        rows = cached_arrays(field.shape, "region_rows", row_key(self, c), compute,
+                             {"rows": (c.size, self._dimension(field, prepared))})["rows"]
+        masks = made.get("masks")
+        return rows, masks if masks is not None else region_masks(field, c, self.radius, self.local_rows)
+
+    def _rows_and_masks(self, field: BiharmonicField, prepared, centres) -> tuple[np.ndarray, np.ndarray]:
         if self.local_rows:
             return self._local_rows_and_masks(field, prepared, centres)
         step = self.block_rows or field.n_vertices or 1

@@ -124,6 +124,26 @@ def test_second_query_reads_the_cache(bumpy, tmp_path, monkeypatch):
     np.testing.assert_array_equal(first, second)
 
 
+def test_rows_of_the_same_settings_are_reused_and_masks_recomputed(bumpy, tmp_path, monkeypatch):
+    from specframe.spectral.cache import ArrayCache
+
+    cache = ArrayCache(tmp_path / "cache")
+    centres = np.array([3, 4, 40, 41])
+    d = SGWRegion(n_eigenvectors=50, radius=0.3, n_bands=3)
+    rows, masks = d.describe_with_masks(Shape(bumpy, cache=cache), centres, reuse=True)
+    np.testing.assert_allclose(rows, d.describe(Shape(bumpy), centres), rtol=1e-9, atol=1e-12)
+    calls = []
+    monkeypatch.setattr(SGWRegion, "_describe_local", lambda *a: calls.append(1) or pytest.fail("rows recomputed"))
+    again, masks_again = d.describe_with_masks(Shape(bumpy, cache=cache), centres, reuse=True)
+    np.testing.assert_array_equal(again, rows)
+    np.testing.assert_array_equal(masks_again, masks)
+    monkeypatch.undo()
+    other = SGWRegion(n_eigenvectors=50, radius=0.2, n_bands=3)     # another scope: other rows
+    fresh, _ = other.describe_with_masks(Shape(bumpy, cache=cache), centres, reuse=True)
+    np.testing.assert_allclose(fresh, other.describe(Shape(bumpy), centres), rtol=1e-9, atol=1e-12)
+    assert not np.array_equal(fresh, rows)
+
+
 def test_a_forged_cache_entry_is_reported_and_recomputed(bumpy, tmp_path):
     from specframe.errors import CacheWarning
     from specframe.spectral.cache import ArrayCache

@@ -1,7 +1,7 @@
 """Benchmark: shape correspondence (sections 6.1-6.2) — geodesic-error curves, flips, seconds.
 
     python benchmarks/matching.py [--quick] [--markdown docs/benchmarks.md] [--camel-others 6]
-                                  [--meshes cow bunny-small] [--report-only] [--seed 0]
+                                  [--meshes cow bunny-small] [--report-only] [--seed 0] [--jobs 1]
 
 Pairs (every one seeded):
 
@@ -24,7 +24,8 @@ Pipelines, all through ``specframe_matching.match.run_match`` on the same ``Shap
 ``hkt`` (sparse: only its pairs are evaluated), ``hierarchical`` (initial=hkt), ``zoomout``,
 ``zoomout`` with ``w_orient=1``, ``zoomout`` with ``guide="hkt"``, ``zoomout`` with
 ``initial="hierarchical"``, and — an oracle reference, not a pipeline users have — ``hierarchical`` with
-10 ground-truth landmarks (farthest-point samples of A, paired through the truth map). Before the
+10 ground-truth landmarks (farthest-point samples of A, paired through the truth map); last, plain ``zoomout``
+on pyFM's engine (``engine="pyfm"``), the peer the specframe engine is compared with on every pair. Before the
 pipelines of a pair the eigenbases of both shapes are built once (their seconds are reported apart),
 so the per-pipeline seconds are with eigenbases in memory.
 
@@ -38,6 +39,7 @@ with an empty ``SPECFRAME_CACHE`` (cold) and once more with new ``Shape`` object
 
 Prints plain tables and the Markdown section "## Matching"; ``--markdown PATH`` writes it into PATH; the
 numbers go to ``docs/figures/matching-results.json`` and the curves to ``docs/figures/matching-curves.png``.
+``--jobs N``: N pairs at once, each in its own process (the seconds per pipeline then share the cores).
 ``--quick``: one continuous camel pair and the decimated bunny-small (a smoke run; its JSON and PNG go to
 the temporary folder); ``--report-only``
 rebuilds the tables and figure from the JSON file.
@@ -85,8 +87,10 @@ PIPELINES = (
     ("zoomout guide=hkt", "zoomout", {"guide": "hkt"}, False),
     ("zoomout initial=hierarchical", "zoomout", {"initial": "hierarchical"}, False),
     ("hierarchical + 10 true landmarks (oracle)", "hierarchical", {}, True),
+    ("zoomout engine=pyfm (peer)", "zoomout", {"engine": "pyfm"}, False),
 )
-ORACLE = PIPELINES[-1][0]
+ORACLE = PIPELINES[-2][0]
+PEER = PIPELINES[-1][0]
 SPARSE = "hkt"
 BASELINE = "zoomout"
 TARGET_BEATS = 0.8
@@ -244,6 +248,24 @@ def run_pair(name, group, mesh_a, mesh_b, truth, seed, log=print):
     return out
 
 
+def run_job(job, seed, log=None):
+    """One pair of :func:`main`'s list (``("camel", group, name)`` or ``("copy", mesh, kind, copy seed)``):
+    ``(result, log text)``."""
+    from specframe import Mesh
+
+    lines = []
+    say = log or lines.append
+    if job[0] == "camel":
+        a, b, truth = load_camel(job[2])
+        return run_pair(job[2], job[1], a, b, truth, seed, log=say), "\n".join(lines)
+    _, mname, kind, copy_seed = job
+    a = Mesh.load(next(MESHES.glob(mname + ".*")))
+    b, truth, notes = make_copy(a, kind, copy_seed)
+    out = run_pair(f"{mname} → {kind}", "copy", a, b, truth, seed, log=say)
+    out["notes"] = notes
+    return out, "\n".join(lines)
+
+
 def _num(x):
     x = float(x)
     return None if math.isnan(x) else x
@@ -333,6 +355,7 @@ def summarize(pairs, labels):
                 beats.append(-1 if abs(mine["mean"] - base["mean"]) <= 1e-9 else int(mine["mean"] < base["mean"]))
         rows[label]["beats"] = (sum(b == 1 for b in beats), len(beats))
         rows[label]["ties"] = sum(b == -1 for b in beats)
+        rows[label]["losses"] = sum(b == 0 for b in beats)
     return rows
 
 
@@ -375,7 +398,7 @@ def per_pair_table(pairs, labels):
 
 def best_pipeline(rows):
     cands = [(r["mean"], r["flips"][0] / max(r["flips"][1], 1), r["seconds"], label) for label, r in rows.items()
-             if label not in (ORACLE, SPARSE) and r["mean"] is not None]
+             if label not in (ORACLE, SPARSE, PEER) and r["mean"] is not None]
     return min(cands)[-1] if cands else None
 
 
@@ -505,10 +528,19 @@ def report(data, markdown=None, log=print):
         line = (f"- Lower mean geodesic error than zoomout alone on ≥ 80 % of the pairs: {best} beats it on "
                 f"{b['beats'][0]}/{b['beats'][1]} pairs ({100 * b['beats'][0] / max(b['beats'][1], 1):.0f} %): "
                 f"{'met' if met else 'missed'}; on {b['ties']} more its mean error equals zoomout's to 1e-9 "
-                f"(ZoomOut ended at the same map on the evaluated vertices from both starts)")
+                f"(ZoomOut ended at the same map on the evaluated vertices from both starts), on "
+                f"{b['losses']} it is higher")
         if best == BASELINE:
             line = "- Lower mean geodesic error than zoomout alone on ≥ 80 % of the pairs: the best pipeline is zoomout itself: missed"
         md.append(line + ".")
+    peer = [(p["pipelines"].get(BASELINE, {}).get("mean"), p["pipelines"].get(PEER, {}).get("mean")) for p in pairs]
+    peer = [(x, y) for x, y in peer if x is not None and y is not None]
+    if peer:
+        diff = [abs(x - y) for x, y in peer]
+        md.append(f"- The peer: zoomout (specframe engine) against the same pipeline on pyFM's engine "
+                  f"(`engine=\"pyfm\"`): the same mean error (to 1e-9) on {sum(d <= 1e-9 for d in diff)}/{len(peer)} "
+                  f"pairs, largest difference {max(diff):.4f}; means over the pairs {np.mean([x for x, _ in peer]):.4f} "
+                  f"(specframe) and {np.mean([y for _, y in peer]):.4f} (pyFM).")
     for tl in (data.get("timing"), data.get("timing_hierarchical")):
         if not tl:
             continue
@@ -537,6 +569,7 @@ def main(argv=None):
     ap.add_argument("--meshes", nargs="*", default=["cow", "bunny-small"])
     ap.add_argument("--copies", nargs="*", default=["deformed", "remeshed", "decimated"])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--jobs", type=int, default=1, help="pairs matched at once, each in its own process")
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--no-timing", action="store_true")
     ap.add_argument("--timing-worker", default=None, help=argparse.SUPPRESS)
@@ -551,10 +584,7 @@ def main(argv=None):
     if "SPECFRAME_CACHE" not in os.environ:
         os.environ["SPECFRAME_CACHE"] = str(Path(tempfile.gettempdir()) / f"specframe-matching-bench-{os.getuid()}")
     import numpy
-    import pyFM  # noqa: F401
     from importlib.metadata import version
-
-    from specframe import Mesh
 
     t0 = time.perf_counter()
     names, others = camel_pairs(args.camel_others, args.seed)
@@ -582,19 +612,25 @@ def main(argv=None):
         data["truth_maps"][name] = truth_map_stats(a, b, truth)
     print("truth maps: " + ", ".join(f"{n} {v['orientation']:.2f}/{100 * v['torn_edges']:.0f}%"
                                      for n, v in data["truth_maps"].items()), flush=True)
-    for group, todo in (("camel-continuous", continuous), ("camel-other", others)):
-        for name in todo:
-            a, b, truth = load_camel(name)
-            data["pairs"].append(run_pair(name, group, a, b, truth, args.seed, log=lambda s: print(s, flush=True)))
-            save()
-    for k, mname in enumerate(meshes):
-        path = next(MESHES.glob(mname + ".*"))
-        a = Mesh.load(path)
-        for j, kind in enumerate(copies):
-            b, truth, notes = make_copy(a, kind, args.seed + 100 * k + j)
-            p = run_pair(f"{mname} → {kind}", "copy", a, b, truth, args.seed, log=lambda s: print(s, flush=True))
-            p["notes"] = notes
-            data["pairs"].append(p)
+    jobs = [("camel", group, name) for group, todo in (("camel-continuous", continuous), ("camel-other", others))
+            for name in todo]
+    jobs += [("copy", mname, kind, args.seed + 100 * k + j) for k, mname in enumerate(meshes)
+             for j, kind in enumerate(copies)]
+    done = {}
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(args.jobs) as pool:
+            futures = {pool.submit(run_job, job, args.seed): i for i, job in enumerate(jobs)}
+            for fut in as_completed(futures):
+                done[futures[fut]], text = fut.result()
+                print(text, flush=True)
+                data["pairs"] = [done[i] for i in sorted(done)]
+                save()
+    else:
+        for i, job in enumerate(jobs):
+            done[i], _ = run_job(job, args.seed, log=lambda s: print(s, flush=True))
+            data["pairs"] = [done[i] for i in sorted(done)]
             save()
     labels = [p[0] for p in PIPELINES]
     best = best_pipeline(summarize(data["pairs"], labels))

@@ -27,30 +27,34 @@ import numpy as np
 
 from specframe.errors import CodecError
 from specframe_compression.format.entropy import decode_ints, encode_ints
+from specframe_compression.format.rangecoder import MAX_PER_BYTE, AdaptiveModel, RangeDecoder, RangeEncoder
 from specframe_compression.format.varint import ByteReader, put_uvarint
 
 C, L, R, E, S = range(5)
 N_SYMBOLS = 5
-MAX_ORDER = 2
+MAX_STATIC_ORDER = 2
+MAX_ORDER = 4
 
 
-def spanning_tree(symbols: list, n_components: int, where: str) -> tuple[list, list, list]:
-    """The tree of faces spelled by ``symbols``: ``(O, tour, opens)``.
+def spanning_tree(symbols: list, n_components: int, where: str) -> tuple[list, list, list, list]:
+    """The tree of faces spelled by ``symbols``: ``(O, tour, opens, starts)``.
 
     ``O`` (3T,) list: the opposite corner across each tree edge, -1 on free edges; ``tour``: the
     free corners (a corner stands for the edge it faces) in tour order; ``opens``: 1 where that
-    edge opens a cut edge. ``T = len(symbols) + n_components``. Symbols that do not spell exactly
+    edge opens a cut edge; ``starts``: where each component's free edges begin in the tour. ``T = len(symbols) + n_components``. Symbols that do not spell exactly
     ``n_components`` trees raise CodecError.
     """
     n_faces = len(symbols) + n_components
     O = [-1] * (3 * n_faces)
     tour: list = []
     opens: list = []
+    starts: list = []
     t = i = 0
     ns = len(symbols)
     for _ in range(n_components):
         root = 3 * t
         t += 1
+        starts.append(len(tour))
         parent = root
         stack: list = []  # 4 * corner + 0: pending closing edge, 1: pending opening edge, 2: left child
         while True:
@@ -101,17 +105,72 @@ def spanning_tree(symbols: list, n_components: int, where: str) -> tuple[list, l
     if i != ns:
         raise CodecError(f"{where}: {ns - i} traversal symbols after the last of {n_components} components: "
                          f"the data is corrupt")
-    return O, tour, opens
+    return O, tour, opens, starts
 
 
-def explicit_pairs(opens: list, partner: list) -> list:
-    """The pairs ``(p, q)``, ``p < q``, of tour positions the stack rule of :func:`glue_free_edges`
-    would glue wrongly, given the true gluing ``partner`` (an involution of tour positions)."""
+def _cycle_matching(opens: list, starts: list, pairs: list) -> tuple[list, int]:
+    """The gluing the decoder makes: ``(match, n_bad)``, ``match[pos]`` the tour position glued to
+    ``pos`` (-1: none) and ``n_bad`` the free edges the stack rule leaves unglued.
+
+    The free edges of component ``k`` (tour positions ``starts[k]`` to ``starts[k+1] - 1``) form a
+    cycle, the boundary of its tree. Gluing an explicit pair ``(p, q)`` splits a cycle in two or
+    joins two (``a p b … c q d`` becomes ``c -> b`` and ``a -> d``); then on each remaining cycle a
+    closing edge is glued to the nearest unmatched opening edge after it (cyclically).
+    """
     n = len(opens)
-    dead = bytearray(n)
+    nxt = list(range(1, n + 1))
+    prv = list(range(-1, n - 1))
+    for k, s in enumerate(starts):
+        e = starts[k + 1] if k + 1 < len(starts) else n
+        if e > s:
+            nxt[e - 1], prv[s] = s, e - 1
+    match = [-1] * n
+    for p, q in pairs:
+        match[p], match[q] = q, p
+        a, b, c, d = prv[p], nxt[p], prv[q], nxt[q]
+        if b == q and d == p:
+            continue
+        if b == q:
+            nxt[a], prv[d] = d, a
+        elif d == p:
+            nxt[c], prv[b] = b, c
+        else:
+            nxt[a], prv[d] = d, a
+            nxt[c], prv[b] = b, c
+    seen = bytearray(n)
+    n_bad = 0
+    for s in range(n):
+        if seen[s] or match[s] >= 0:
+            continue
+        word = []
+        x = s
+        while not seen[x]:
+            seen[x] = 1
+            word.append(x)
+            x = nxt[x]
+        stack: list = []
+        pending: list = []
+        for x in reversed(word):
+            if opens[x]:
+                stack.append(x)
+            elif stack:
+                y = stack.pop()
+                match[x], match[y] = y, x
+            else:
+                pending.append(x)
+        # closing edges with no opening edge after them in the word: the match wraps round the cycle
+        for x, y in zip(pending, reversed(stack)):
+            match[x], match[y] = y, x
+        n_bad += abs(len(pending) - len(stack))
+    return match, n_bad
+
+
+def _crossing_edges(opens: list, partner: list) -> set:
+    """The tour positions whose true gluing a single backward stack pass over the whole tour gets
+    wrong: the edges of the cuts that cross (handles), where explicit pairs are worth placing."""
+    dead = bytearray(len(opens))
     stack: list = []
-    pairs: list = []
-    for pos in range(n - 1, -1, -1):
+    for pos in range(len(opens) - 1, -1, -1):
         if dead[pos]:
             continue
         if opens[pos]:
@@ -124,44 +183,62 @@ def explicit_pairs(opens: list, partner: list) -> list:
             stack.pop()
         else:
             dead[pos] = dead[q] = 1
-            pairs.append((pos, q) if pos < q else (q, pos))
     for pos in stack:
-        if not dead[pos]:
-            q = partner[pos]
-            dead[pos] = dead[q] = 1
-            pairs.append((pos, q) if pos < q else (q, pos))
-    pairs.sort()
-    return pairs
+        dead[pos] = dead[partner[pos]] = 1
+    return {p for p in range(len(opens)) if dead[p]}
 
 
-def glue_free_edges(O: list, tour: list, opens: list, pairs: list, where: str) -> None:
-    """Complete ``O`` in place: the explicit ``pairs`` (of tour positions, sorted, disjoint), then the
-    stack rule for the other free edges. A gluing that does not pair every free edge raises CodecError."""
+def explicit_pairs(opens: list, starts: list, partner: list) -> list:
+    """The explicit pairs ``(p, q)``, ``p < q``, of tour positions (sorted) with which the gluing of
+    :func:`glue_free_edges` equals the true gluing ``partner`` (an involution of tour positions).
+
+    Greedy: while the decoder's gluing differs from the truth, one wrong edge (the middle one of
+    those on crossing cuts) and its true partner become a pair; once one edge of a handle's cut is
+    glued, the rest of the cut zips by the stack rule, so a handle costs about two pairs. After 16
+    rounds all wrong edges are taken at once (meshes with many handles or cuts).
+    """
+    crossing = _crossing_edges(opens, partner)
+    pairs: list = []
+    for rounds in range(len(opens) + 1):
+        match, _ = _cycle_matching(opens, starts, sorted(pairs))
+        wrong = [p for p, m in enumerate(match) if m != partner[p]]
+        if not wrong:
+            return sorted(pairs)
+        if rounds < 16:
+            cand = [p for p in wrong if p in crossing] or wrong
+            batch = [cand[len(cand) // 2]]
+        else:
+            batch = wrong
+        taken: set = set()
+        for p in batch:
+            q = partner[p]
+            if p not in taken and q not in taken:
+                taken.update((p, q))
+                pairs.append((min(p, q), max(p, q)))
+    raise AssertionError("explicit_pairs did not converge")  # each round adds a pair: unreachable
+
+
+def glue_free_edges(O: list, tour: list, opens: list, starts: list, pairs: list, where: str) -> None:
+    """Complete ``O`` in place with the gluing of the free edges: the explicit ``pairs`` (of tour
+    positions, disjoint) and the stack rule for the others (see :func:`_cycle_matching`). A
+    gluing that leaves a free edge unglued raises CodecError."""
     n = len(tour)
-    skip = bytearray(n)
+    used = bytearray(n)
     for p, q in pairs:
-        if not 0 <= p < q < n or skip[p] or skip[q]:
+        if not 0 <= p < q < n or used[p] or used[q]:
             raise CodecError(f"{where}: explicit edge pair ({p}, {q}) is out of range 0..{n - 1} or repeated: "
                              f"the data is corrupt")
-        skip[p] = skip[q] = 1
-        a, b = tour[p], tour[q]
-        O[a], O[b] = b, a
-    stack: list = []
-    for pos in range(n - 1, -1, -1):
-        if skip[pos]:
-            continue
-        if opens[pos]:
-            stack.append(pos)
-        elif stack:
-            a, b = tour[pos], tour[stack.pop()]
-            O[a], O[b] = b, a
-        else:
-            raise CodecError(f"{where}: free edge {pos} of the traversal has no edge to be glued to: the data is corrupt")
-    if stack:
-        raise CodecError(f"{where}: {len(stack)} free edges of the traversal are left unglued: the data is corrupt")
+        used[p] = used[q] = 1
+    match, n_bad = _cycle_matching(opens, starts, pairs)
+    if n_bad:
+        raise CodecError(f"{where}: {n_bad} free edges of the traversal are left unglued: the data is corrupt")
+    for p, q in enumerate(match):
+        O[tour[p]] = tour[q]
 
 
 def _contexts(sym: np.ndarray, order: int) -> np.ndarray:
+    """The context of each symbol: its ``order`` predecessors as a base-5 number, the nearest
+    most significant (C before the first symbol)."""
     ctx = np.zeros(sym.size, dtype=np.int64)
     for k in range(1, order + 1):
         prev = np.zeros(sym.size, dtype=np.int64)
@@ -171,29 +248,71 @@ def _contexts(sym: np.ndarray, order: int) -> np.ndarray:
     return ctx
 
 
+def _adaptive_bits(sym: np.ndarray, order: int) -> float:
+    """Ideal code length of the symbols under adaptive Krichevsky-Trofimov models per context."""
+    from scipy.special import gammaln
+
+    ctx = _contexts(sym, order)
+    _, cnt = np.unique(ctx * N_SYMBOLS + sym, return_counts=True)
+    _, tot = np.unique(ctx, return_counts=True)
+    nats = (gammaln(tot + N_SYMBOLS / 2).sum() - tot.size * gammaln(N_SYMBOLS / 2)
+            - gammaln(cnt + 0.5).sum() + cnt.size * gammaln(0.5))
+    return float(nats / np.log(2))
+
+
+def _encode_static(sym: np.ndarray, order: int) -> bytes:
+    ctx = _contexts(sym, order)
+    buf = bytearray()
+    for k in range(N_SYMBOLS ** order):
+        enc = encode_ints(sym[ctx == k])
+        put_uvarint(buf, len(enc))
+        buf += enc
+    return bytes(buf)
+
+
+def _encode_adaptive(symbols: list, order: int) -> bytes:
+    enc = RangeEncoder()
+    models = [AdaptiveModel(N_SYMBOLS) for _ in range(N_SYMBOLS ** order)]
+    mod = N_SYMBOLS ** order
+    ctx = 0
+    for s in symbols:
+        enc.encode(models[ctx], s)
+        ctx = (ctx // N_SYMBOLS + s * (mod // N_SYMBOLS)) if order else 0
+    return enc.finish()
+
+
 def encode_symbols(symbols: list) -> bytes:
-    """``u8 order k | 5**k × (uvarint length | encode_ints stream)``: the symbols split by the
-    ``k`` previous symbols (C before the first), the order ``k ≤ 2`` that gives the fewest bytes."""
+    """``u8 coder | u8 order k | payload``, the symbols coded by their ``k`` predecessors (C before
+    the first), coder and order chosen for the fewest bytes:
+
+    * coder 0 (``k ≤ 2``): ``5**k × (uvarint length | encode_ints stream)``, the symbols split by context;
+    * coder 1 (``k ≤ 4``): ``uvarint count | uvarint length | range-coded bytes`` (:mod:`~specframe_compression.format.rangecoder`),
+      one adaptive model per context, the order by the ideal adaptive code length.
+    """
     sym = np.asarray(symbols, dtype=np.int64)
-    best = None
-    for order in range(MAX_ORDER + 1):
-        ctx = _contexts(sym, order)
-        buf = bytearray([order])
-        for k in range(N_SYMBOLS ** order):
-            enc = encode_ints(sym[ctx == k])
-            put_uvarint(buf, len(enc))
-            buf += enc
-        if best is None or len(buf) < len(best):
-            best = bytes(buf)
+    # split streams pay a table per context: only order 0 (which lzma may still win on very regular meshes)
+    best = bytes([0, 0]) + _encode_static(sym, 0)
+    if sym.size:
+        order = min(range(1, MAX_ORDER + 1), key=lambda k: _adaptive_bits(sym, k))
+        head = bytearray([1, order])
+        put_uvarint(head, sym.size)
+        payload = _encode_adaptive(symbols, order)
+        put_uvarint(head, len(payload))
+        cand = bytes(head) + payload
+        if len(cand) < len(best) and sym.size <= MAX_PER_BYTE * len(payload):
+            best = cand
     return best
 
 
 def decode_symbols(rd: ByteReader, where: str) -> list:
     """Inverse of :func:`encode_symbols`, reading from ``rd``; corrupt data raises CodecError."""
+    coder = rd.u8("the symbol coder")
     order = rd.u8("the context order")
-    if order > MAX_ORDER:
-        raise CodecError(f"{where}: traversal context order {order} (at most {MAX_ORDER} known): the data is "
+    if coder > 1 or order > (MAX_STATIC_ORDER, MAX_ORDER)[coder]:
+        raise CodecError(f"{where}: traversal symbol coder {coder} of order {order} is unknown: the data is "
                          f"corrupt or from a newer specframe")
+    if coder == 1:
+        return _decode_adaptive(rd, order, where)
     streams = []
     for k in range(N_SYMBOLS ** order):
         length = rd.uvarint("a symbol stream length", len(rd.data))
@@ -214,4 +333,23 @@ def decode_symbols(rd: ByteReader, where: str) -> list:
             raise CodecError(f"{where}: traversal symbol {s} at position {i} (0-4 expected): the data is corrupt")
         out[i] = s
         p2, p1 = p1, s
+    return out
+
+
+def _decode_adaptive(rd: ByteReader, order: int, where: str) -> list:
+    n = rd.uvarint("the symbol count")
+    length = rd.uvarint("the range-coded length", len(rd.data))
+    if n > MAX_PER_BYTE * length:  # the encoder never writes more (see rangecoder.MAX_PER_BYTE)
+        raise CodecError(f"{where}: {n} symbols cannot fit in {length} range-coded bytes: the data is corrupt")
+    dec = RangeDecoder(rd.take(length, "the range-coded symbols"), f"{where} symbols")
+    mod = N_SYMBOLS ** order
+    models = [AdaptiveModel(N_SYMBOLS) for _ in range(mod)]
+    out = [0] * n
+    ctx = 0
+    step = mod // N_SYMBOLS
+    for i in range(n):
+        s = dec.decode(models[ctx])
+        out[i] = s
+        ctx = (ctx // N_SYMBOLS + s * step) if order else 0
+    dec.check_end()
     return out

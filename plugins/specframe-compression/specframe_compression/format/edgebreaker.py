@@ -24,10 +24,11 @@ payloads, each preceded by its uvarint length)::
 
     u8 version (1) | u8 method (0 edgebreaker, 1 faces)
     method 1: an encode_faces payload
-    method 0: uvarint n_vertices | uvarint n_components | CLERS symbols (clers.encode_symbols) |
-              5 streams: explicit pairs (first position gaps, second - first), dummy labels (gaps),
-              identifications (split-label gaps of the copies, copy - original) |
-              uvarint length | encode_faces payload of the degenerate faces (length 0: none)
+    method 0: u8 sections (bit 0 pairs, 1 dummies, 2 identifications, 3 degenerate faces) |
+              uvarint n_vertices | uvarint n_components | CLERS symbols (clers.encode_symbols) |
+              the sections present, in that order: explicit pairs (2 streams: first position gaps,
+              second - first), dummy labels (gaps), identifications (2 streams: split-label gaps of
+              the copies, copy - original), the degenerate faces (an encode_faces payload, to the end)
 
 Labels. *A-labels* number the vertices of the closed table (dummies included) in the order of first
 appearance over the decoded faces' corners; dropping the dummies gives *split labels*; dropping the
@@ -179,12 +180,12 @@ def _encode_edgebreaker(F: np.ndarray, nv: int) -> tuple[bytes, np.ndarray, np.n
     enc_of_dec = (tip - tip % 3 + (tip % 3 + np.arange(3)) % 3).reshape(-1)
     dec_of_enc = np.empty(3 * T, dtype=np.int64)
     dec_of_enc[enc_of_dec] = np.arange(3 * T)
-    _, tour, opens = clers.spanning_tree(symbols, n_comp, "<faces>")
+    _, tour, opens, starts = clers.spanning_tree(symbols, n_comp, "<faces>")
     tour_a = np.asarray(tour, dtype=np.int64)
     pos_of_dec = np.full(3 * T, -1, dtype=np.int64)
     pos_of_dec[tour_a] = np.arange(tour_a.size)
     partner = pos_of_dec[dec_of_enc[tab.O[enc_of_dec[tour_a]]]]
-    pairs = np.asarray(clers.explicit_pairs(opens, partner.tolist()), dtype=np.int64).reshape(-1, 2)
+    pairs = np.asarray(clers.explicit_pairs(opens, starts, partner.tolist()), dtype=np.int64).reshape(-1, 2)
     cls = tab.V[enc_of_dec]
     a_lab = _labels(cls)
     n_a = int(a_lab.max()) + 1 if T else 0
@@ -218,16 +219,19 @@ def _encode_edgebreaker(F: np.ndarray, nv: int) -> tuple[bytes, np.ndarray, np.n
         faces = np.concatenate([faces, deg_new])
     unused = np.flatnonzero(new_of_old < 0)
     order = np.concatenate([order, unused]).astype(np.int64)
-    buf = bytearray([_VERSION, _M_EDGEBREAKER])
+    flags = (pairs.size > 0) | (dummies.size > 0) << 1 | (copies.size > 0) << 2 | (len(extra) > 0) << 3
+    buf = bytearray([_VERSION, _M_EDGEBREAKER, flags])
     put_uvarint(buf, nv)
     put_uvarint(buf, n_comp)
     buf += clers.encode_symbols(symbols)
-    _put_stream(buf, _gaps(pairs[:, 0]))
-    _put_stream(buf, pairs[:, 1] - pairs[:, 0])
-    _put_stream(buf, _gaps(dummies))
-    _put_stream(buf, _gaps(copies))
-    _put_stream(buf, copies - originals)
-    put_uvarint(buf, len(extra))
+    if pairs.size:
+        _put_stream(buf, _gaps(pairs[:, 0]))
+        _put_stream(buf, pairs[:, 1] - pairs[:, 0])
+    if dummies.size:
+        _put_stream(buf, _gaps(dummies))
+    if copies.size:
+        _put_stream(buf, _gaps(copies))
+        _put_stream(buf, copies - originals)
     buf += extra
     return bytes(buf), order, faces.astype(np.int64).reshape(-1, 3), copies.size + deg.shape[0]
 
@@ -278,33 +282,37 @@ def decode_traversal(data: bytes, *, where: str = "<faces>") -> tuple[np.ndarray
     if method != _M_EDGEBREAKER:
         raise CodecError(f"{where}: unknown connectivity method {method} (this specframe knows 0, 1): the data "
                          f"is corrupt or from a newer specframe")
+    flags = rd.u8("the section flags")
+    if flags > 15:
+        raise CodecError(f"{where}: unknown connectivity sections {flags:#x}: the data is corrupt or from a newer specframe")
     nv = rd.uvarint("the vertex count", _MAX_VERTICES)
     n_comp = rd.uvarint("the component count", len(rd.data) * 8192 + 65536)
     symbols = clers.decode_symbols(rd, where)
     if n_comp > len(symbols) or (symbols and not n_comp):
         raise CodecError(f"{where}: {n_comp} components for {len(symbols)} traversal symbols: the data is corrupt")
-    gap_p = _read_stream(rd, "explicit pair positions", where)
-    len_p = _read_stream(rd, "explicit pair lengths", where)
-    dummies = _cumsum_nonneg(_read_stream(rd, "dummy labels", where), "dummy labels", where)
-    copies = _cumsum_nonneg(_read_stream(rd, "identified copies", where), "identified copies", where)
-    back = _read_stream(rd, "identified originals", where)
-    length = rd.uvarint("the length of the degenerate faces", len(rd.data))
-    extra = rd.take(length, "the degenerate faces")
+    none = np.zeros(0, dtype=np.int64)
+    gap_p = _read_stream(rd, "explicit pair positions", where) if flags & 1 else none
+    len_p = _read_stream(rd, "explicit pair lengths", where) if flags & 1 else none
+    dummies = _cumsum_nonneg(_read_stream(rd, "dummy labels", where), "dummy labels", where) if flags & 2 else none
+    copies = _cumsum_nonneg(_read_stream(rd, "identified copies", where), "identified copies", where) \
+        if flags & 4 else none
+    back = _read_stream(rd, "identified originals", where) if flags & 4 else none
+    extra = rd.rest() if flags & 8 else b""
     if rd.pos != len(rd.data):
         raise CodecError(f"{where}: {len(rd.data) - rd.pos} trailing bytes after the connectivity")
     if gap_p.size != len_p.size or copies.size != back.size:
         raise CodecError(f"{where}: the explicit pair or identification streams differ in length: the data is corrupt")
-    O, tour, opens = clers.spanning_tree(symbols, n_comp, where)
+    O, tour, opens, starts = clers.spanning_tree(symbols, n_comp, where)
     first = _cumsum_nonneg(gap_p, "explicit pair positions", where)
     if len_p.size and (len_p.min() <= 0 or len_p.max() > len(tour)):
         raise CodecError(f"{where}: an explicit pair length is out of range: the data is corrupt")
     pairs = list(zip(first.tolist(), (first + len_p).tolist()))
-    clers.glue_free_edges(O, tour, opens, pairs, where)
+    clers.glue_free_edges(O, tour, opens, starts, pairs, where)
     a_lab = _corner_labels(O)
     faces, n_used = _final_faces(a_lab, dummies, copies, copies - back, where)
     if n_used > nv:
         raise CodecError(f"{where}: the traversal has {n_used} vertices, the header says {nv}: the data is corrupt")
-    if length:
+    if flags & 8:
         deg, nv2 = decode_faces(extra, where=f"{where} degenerate faces")
         if nv2 != nv:
             raise CodecError(f"{where}: the degenerate faces are for {nv2} vertices, not {nv}: the data is corrupt")

@@ -209,7 +209,7 @@ def _crossing_counts(faces: np.ndarray, distances: np.ndarray, step: np.ndarray,
     np.floor(q, out=q)
     np.minimum(q, L + 1, out=q)
     codes = q.astype(kind)
-    a, b, c = codes[:, faces[:, 0]], codes[:, faces[:, 1]], codes[:, faces[:, 2]]
+    a, b, c = (np.take(codes, faces[:, k], axis=1) for k in range(3))
     lo = np.minimum(np.minimum(a, b), c)
     hi = np.maximum(np.maximum(a, b), c)
     np.minimum(hi, L, out=hi)
@@ -235,9 +235,10 @@ def band_contour_statistics(corners: np.ndarray, faces: np.ndarray, distances: n
     u = distances.shape[1]
     step = scopes / L
     first, count = _crossing_counts(faces, distances, step, L)
-    nb, nf = np.nonzero(count)
-    reps = count[nb, nf].astype(np.int64)
-    first = first[nb, nf]
+    where = np.flatnonzero(count)
+    nb, nf = np.divmod(where, faces.shape[0])
+    reps = np.take(count, where).astype(np.int64)
+    first = np.take(first, where)
     owner = np.repeat(np.arange(nb.size), reps)
     offset = np.arange(owner.size) - np.repeat(np.cumsum(reps) - reps, reps)
     level_index = (np.take(first, owner) + 1 + offset).astype(np.int64)          # 1..L
@@ -269,10 +270,13 @@ def band_sums(distances: np.ndarray, scopes: np.ndarray, n_bands: int, weights: 
     """``(B, R, L)``: for each region, ``Σ_{i ∈ b_j} weights[r, i]`` over the bands
     ``b_j = {i : scope (j−1)/L < D(i) ≤ scope j/L}`` (the centre, at 0, in ``b_1``)."""
     B, L = distances.shape[0], int(n_bands)
+    u = distances.shape[1]
     step = scopes / L
-    bi, vi = np.nonzero(distances <= scopes[:, None])
+    where = np.flatnonzero(distances <= scopes[:, None])
+    bi, vi = np.divmod(where, u)
+    sb = np.take(step, bi)
     with np.errstate(invalid="ignore", divide="ignore"):
-        band = np.where(step[bi] > 0, np.ceil(distances[bi, vi] / step[bi]) - 1, 0)
+        band = np.where(sb > 0, np.ceil(np.take(distances.reshape(-1), where) / sb) - 1, 0)
     group = bi * L + np.clip(band, 0, L - 1).astype(np.int64)
-    sums = np.stack([np.bincount(group, weights=row[vi], minlength=B * L) for row in weights])   # (R, B·L)
+    sums = np.stack([np.bincount(group, weights=np.take(row, vi), minlength=B * L) for row in weights])   # (R, B·L)
     return sums.reshape(weights.shape[0], B, L).transpose(1, 0, 2)

@@ -98,7 +98,7 @@ class Neighbourhoods:
     def _exact(self, c: np.ndarray, columns: np.ndarray) -> np.ndarray:
         """``(B, u)`` distances from ``c`` to ``columns`` with :meth:`BiharmonicField._block`'s expansion."""
         E, sq = self.field.embedding, self.field._sq
-        d = E[c] @ E[columns].T
+        d = np.ascontiguousarray((np.take(E, columns, axis=0) @ E[c].T).T)     # (u, m') first: the faster product
         d *= -2.0
         d += sq[columns][None, :]
         d += sq[c][:, None]

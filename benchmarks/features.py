@@ -778,10 +778,14 @@ def render(results: dict) -> str:
                + "; ".join(f"{secs(d['models']['horse-18k']['scratch']['eigen'] + d['models']['horse-18k']['scratch']['wf'])} s"
                            f" ({lbl})" for lbl, d in (("full run", t51), ("alone", alone))
                            if d and "horse-18k" in d["models"])
-               + ", and the rows of the 3,600 candidates are the bulk: each candidate's region needs its biharmonic "
-               "distances to every vertex (a (p, n) block, p = 0.2 n, so the rows grow as n²), and the contour "
-               "statistics of every band (perimeters and distance distributions of the level sets) take about "
-               "three quarters of `describe` (profiled on horse-18k)."]
+               + ". The rows of the candidates are the rest. Each region's work is proportional to the region: "
+               "a block of nearby candidates (the leaf order of a kd-tree on their first embedding coordinates) takes "
+               "a lower bound of the biharmonic distance from the first 16 embedding coordinates to find a superset "
+               "of its regions' vertices and an upper bound (the rest's norms) to find each centre's farthest vertex, "
+               "then exact distances only on those vertices and their one-ring; the contour statistics run on the "
+               "faces that cross a level (`specframe_features.neighbourhoods`). Rows equal those of the whole-field "
+               "computation up to round-off (`tests/test_neighbourhoods.py`). The commit of the full run above "
+               "predates this (its rows computed every candidate's distances to every vertex)."]
         parts.append("\n".join(md))
 
     # --- Table 5.2

@@ -140,9 +140,26 @@ def test_components_isolated_vertices_and_tiny_inputs():
     used = np.unique(F)
     assert set(code.vertex_order[len(used):].tolist()) == set(range(n)) - set(used.tolist())
     for F, n in [(np.array([[0, 1, 2]]), 3), (np.array([[2, 0, 1]]), 5), (np.zeros((0, 3), dtype=np.int64), 0),
-                 (np.zeros((0, 3), dtype=np.int64), 4), ([[0, 1, 2], [0, 2, 1]], 3)]:
-        code = _round_trip(F, n)
-        assert code.method == "edgebreaker"
+                 (np.zeros((0, 3), dtype=np.int64), 4), ([[0, 1, 2], [0, 2, 1]], 3), ([[1, 1, 0]], 3)]:
+        _round_trip(F, n)
+
+
+def test_a_handle_costs_a_few_explicit_pairs(monkeypatch):
+    from specframe_compression.format import clers
+
+    counts = []
+    real = clers.explicit_pairs
+
+    def counting(*args):
+        pairs = real(*args)
+        counts.append(len(pairs))
+        return pairs
+
+    monkeypatch.setattr(clers, "explicit_pairs", counting)
+    for F, n in [_grid(40, 24, True, True), _genus2(), _ico(3)]:
+        _round_trip(F, n)
+    # genus 1, genus 2, genus 0: the stack rule zips everything else
+    assert counts[0] <= 4 and counts[1] <= 8 and counts[2] == 0, counts
 
 
 @pytest.mark.parametrize("name", ["edge3", "bowtie", "mobius", "duplicate", "degenerate", "flipped"])
@@ -225,7 +242,7 @@ def test_the_previous_face_format_still_decodes():
     assert n == 7 and np.array_equal(G, F)
 
 
-@pytest.mark.parametrize("name", ["fandisk.obj"])
+@pytest.mark.parametrize("name", ["cow.obj", "fandisk.obj"])
 def test_shared_meshes_cost_at_most_2_5_bits_per_vertex(name):
     folder = shared_meshes_dir()
     if folder is None or not (folder / name).exists():

@@ -188,34 +188,61 @@ def _crossing_edges(opens: list, partner: list) -> set:
     return {p for p in range(len(opens)) if dead[p]}
 
 
+def _greedy_pairs(opens: list, starts: list, partner: list, crossing: set, look: int) -> list:
+    """One greedy run of :func:`explicit_pairs`; ``look > 0`` also tries ``look`` evenly spaced
+    candidates each round and keeps the one that leaves the fewest wrong edges."""
+
+    def wrong_after(pairs):
+        match, _ = _cycle_matching(opens, starts, sorted(pairs))
+        return [p for p, m in enumerate(match) if m != partner[p]]
+
+    pairs: list = []
+    wrong = wrong_after(pairs)
+    for rounds in range(len(opens) + 1):
+        if not wrong:
+            return sorted(pairs)
+        if rounds >= 16:  # many handles or cuts: take every wrong edge at once
+            taken: set = set()
+            for p in wrong:
+                q = partner[p]
+                if p not in taken and q not in taken:
+                    taken.update((p, q))
+                    pairs.append((min(p, q), max(p, q)))
+            wrong = wrong_after(pairs)
+            continue
+        cand = [p for p in wrong if p in crossing] or wrong
+        picks = {cand[len(cand) // 2]}
+        if look:
+            picks |= {cand[(j * len(cand)) // look + len(cand) // (2 * look)] for j in range(look)}
+        best = None
+        for p in sorted(picks):
+            trial = pairs + [(min(p, partner[p]), max(p, partner[p]))]
+            w = wrong_after(trial) if len(picks) > 1 else None
+            if best is None or (w is not None and len(w) < len(best[1])):
+                best = (trial, w)
+        pairs = best[0]
+        wrong = best[1] if best[1] is not None else wrong_after(pairs)
+    raise AssertionError("explicit_pairs did not converge")  # each round adds a pair: unreachable
+
+
 def explicit_pairs(opens: list, starts: list, partner: list) -> list:
     """The explicit pairs ``(p, q)``, ``p < q``, of tour positions (sorted) with which the gluing of
     :func:`glue_free_edges` equals the true gluing ``partner`` (an involution of tour positions).
 
     Greedy: while the decoder's gluing differs from the truth, one wrong edge (the middle one of
     those on crossing cuts) and its true partner become a pair; once one edge of a handle's cut is
-    glued, the rest of the cut zips by the stack rule, so a handle costs about two pairs. After 16
-    rounds all wrong edges are taken at once (meshes with many handles or cuts).
+    glued, the rest of the cut zips by the stack rule, so a handle costs about two pairs. When that
+    needs more than 4 pairs, a second run also tries 5 more candidates per round and keeps the
+    one leaving the fewest wrong edges; the shorter list wins. After 16 rounds all wrong edges are
+    taken at once (meshes with many handles or cuts).
     """
     crossing = _crossing_edges(opens, partner)
-    pairs: list = []
-    for rounds in range(len(opens) + 1):
-        match, _ = _cycle_matching(opens, starts, sorted(pairs))
-        wrong = [p for p, m in enumerate(match) if m != partner[p]]
-        if not wrong:
-            return sorted(pairs)
-        if rounds < 16:
-            cand = [p for p in wrong if p in crossing] or wrong
-            batch = [cand[len(cand) // 2]]
-        else:
-            batch = wrong
-        taken: set = set()
-        for p in batch:
-            q = partner[p]
-            if p not in taken and q not in taken:
-                taken.update((p, q))
-                pairs.append((min(p, q), max(p, q)))
-    raise AssertionError("explicit_pairs did not converge")  # each round adds a pair: unreachable
+    pairs = _greedy_pairs(opens, starts, partner, crossing, 0)
+    if len(pairs) > 4:
+        other = _greedy_pairs(opens, starts, partner, crossing, 5)
+        if len(other) < len(pairs):
+            pairs = other
+    return pairs
 
 
 def glue_free_edges(O: list, tour: list, opens: list, starts: list, pairs: list, where: str) -> None:

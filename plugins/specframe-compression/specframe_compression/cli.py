@@ -13,19 +13,28 @@ from specframe_compression.patches import DEFAULT_PATCH_SIZE
 
 EPILOG_COMPRESS = """examples:
   specframe compress cow.obj -o cow.sfc --ratio 0.2 --report
+  specframe compress cow.obj -o cow.sfc --bpv 8               # a file of about 8 bits per vertex
+  specframe compress cow.obj -o cow.sfc --max-error 0.002     # every vertex within 0.002 (unit area)
   specframe compress horse.ply -o horse.sfc --ratio 0.1 --jobs 2 --error-map err.ply --render err.png
-  specframe compress gen:bumpy_sphere -o s.sfc --dictionary mhb --solver truncation   # Karni-Gotsman
+  specframe compress scan.ply -o scan.sfc --keep-order        # keep the input's vertex and face order
+  specframe compress gen:bumpy_sphere -o s.sfc --pipeline kg  # Karni-Gotsman
+  specframe compress fandisk.obj -o f.sfc --pipeline somp+sgw_mhb   # the dissertation's exact pipeline
   specframe compress fandisk.obj -o f.sfc --dictionary sgw_mhb --solver somp --dictionary-param n_scales=5
   specframe decompress cow.sfc -o cow-decoded.obj
 
-pipelines of the method (dictionary + solver): mhb + truncation (Karni-Gotsman), mhb + smp,
-sgw + somp, sgw_mhb + somp (the default); any registered pair whose dictionary is built from
-connectivity alone (specframe plugins --kind dictionary).
+named pipelines (--pipeline): sormp+sgw_mhb (the default: 6 scales from 1/lmax, the best measured),
+somp+sgw_mhb (the method as published), kg (Karni-Gotsman), smp+mhb, somp+sgw; or any registered
+dictionary + solver whose dictionary is built from connectivity alone (specframe plugins --kind dictionary).
 
-The ratio is Γ of the method's eq. 3.3.8 (32-bit values and coordinates, index bits included): it sets
-each patch's atom budget. The file itself quantizes the coefficients on one grid (step = bounding-box
-diagonal of the unit-area mesh / 2^bits) and entropy-codes them; its real size is reported as bits per
-vertex (bpv), geometry and connectivity separately. Errors are measured on the unit-area mesh."""
+Targets: --ratio is Γ of the method's eq. 3.3.8 (32-bit values and coordinates, index bits included):
+it sets each patch's atom budget and the file's size (at most that of the pipeline's code at Γ);
+--bpv sets the file's size, --max-error the largest error of any vertex. In every patch the encoder
+picks, by rate-distortion (least D + λR), the pipeline's code, a Karni-Gotsman truncation or the
+coordinates predicted from neighbours, with a quantized residual where it pays. By default the
+vertices and faces are renumbered in the connectivity coder's traversal order (as Draco does);
+--keep-order keeps the input's order at a higher connectivity cost. The report gives the real size
+by part (connectivity, labels, modes, supports, coefficients, residual) in bits per vertex; errors
+are measured on the unit-area mesh."""
 
 
 def _smoothing(text: str):
@@ -45,15 +54,33 @@ def cmd_compress(args):
     check_outputs([args.mesh], [("-o", args.output, "compressed file", (".sfc",)),
                                 ("--error-map", args.error_map, "error map", ERROR_MAP_FORMATS),
                                 ("--render", args.render, "rendering", (".png",))])
+    pipeline = None
+    if args.pipeline is not None:
+        from specframe_compression.pipeline import NAMED_PIPELINES
+
+        if args.pipeline not in NAMED_PIPELINES:
+            from specframe._util.suggest import did_you_mean
+
+            raise ParameterError(f"--pipeline {args.pipeline!r} is not a named pipeline; the names are "
+                                 f"{', '.join(NAMED_PIPELINES)}{did_you_mean(args.pipeline, NAMED_PIPELINES)}")
+        if args.dictionary or args.solver or args.dictionary_param or args.solver_param:
+            raise ParameterError("--pipeline names a whole pipeline: give it without --dictionary, --solver, "
+                                 "--dictionary-param and --solver-param")
+        pipeline = NAMED_PIPELINES[args.pipeline]
     mesh = load_mesh(args.mesh, args.merge_vertices)
-    result = compress(mesh, args.ratio, dictionary=args.dictionary, solver=args.solver,
-                      dictionary_params=parse_params(args.dictionary_param, "dictionary"),
-                      solver_params=parse_params(args.solver_param, "solver"), patch_size=args.patch_size,
-                      bits=args.bits, smoothing=_smoothing(args.smoothing), jobs=args.jobs, progress=not args.json, hausdorff=not args.no_hausdorff)
+    dparams = parse_params(args.dictionary_param, "dictionary") if args.dictionary_param else None
+    sparams = parse_params(args.solver_param, "solver") if args.solver_param else None
+    result = compress(mesh, args.ratio, bpv=args.bpv, max_error=args.max_error, keep_order=args.keep_order,
+                      dictionary=args.dictionary, solver=args.solver, dictionary_params=dparams,
+                      solver_params=sparams, pipeline=pipeline, patch_size=args.patch_size, bits=args.bits,
+                      smoothing=_smoothing(args.smoothing), jobs=args.jobs, progress=not args.json,
+                      hausdorff=not args.no_hausdorff)
     written = result.save(args.output)
     report = result.report
     data = {"mesh": mesh.source, "output": str(args.output), **report.to_dict()}
-    lines = [f"wrote {args.output} ({written:,} bytes, {report.bpv:.2f} bpv)"]
+    costs = ", ".join(f"{k} {v:.2f}" for k, v in report.section_bpv.items() if v > 0)
+    lines = [f"wrote {args.output} ({written:,} bytes, {report.bpv:.2f} bpv: {costs}; {report.vertex_order} "
+             f"vertex order)"]
     if args.report:
         lines.append(str(report))
     if report.raw_patches:
@@ -62,15 +89,15 @@ def cmd_compress(args):
     if args.error_map:
         from specframe.mesh.render import write_error_map
 
-        path = write_error_map(args.error_map, result.reconstruction.vertices, mesh.faces, errors)
+        path = write_error_map(args.error_map, result.reconstruction.vertices, result.faces, errors)
         data["error_map"] = str(path)
         lines.append(f"wrote {path} (per-vertex error as vertex colours)")
     if args.render:
         from specframe.mesh.render import render_comparison
 
-        path = render_comparison(args.render, result.unit_original, result.unit_reconstruction, mesh.faces, errors,
+        path = render_comparison(args.render, result.unit_original, result.unit_reconstruction, result.faces, errors,
                                  titles=(f"original ({Path(str(args.mesh)).name})",
-                                         f"{report.pipeline} at Γ = {report.ratio:g}"))
+                                         f"{report.pipeline}, {report.bpv:.1f} bpv ({report.target})"))
         data["render"] = str(path)
         lines.append(f"wrote {path}")
     return Output(data, "\n".join(lines))
@@ -100,8 +127,17 @@ def specframe_add_commands(subparsers) -> None:
     p.add_argument("mesh", metavar="MESH", help="mesh file or gen: shape")
     p.add_argument("-o", "--output", required=True, help="the compressed file to write (.sfc)")
     p.add_argument("--ratio", type=float, default=0.2, help="target compression ratio Γ in (0, 1] (default 0.2)")
-    p.add_argument("--dictionary", default="sgw_mhb", help="dictionary registry name (default sgw_mhb)")
-    p.add_argument("--solver", default="somp", help="solver registry name (default somp)")
+    p.add_argument("--bpv", type=float, metavar="B", help="target size of the file in bits per vertex (instead of "
+                                                         "the ratio's)")
+    p.add_argument("--max-error", type=float, metavar="E",
+                   help="every vertex within E of its original (Euclidean, on the unit-area mesh); no smoothing")
+    p.add_argument("--keep-order", action="store_true",
+                   help="keep the input's vertex and face order (default: renumbered in traversal order, cheaper)")
+    p.add_argument("--pipeline", metavar="NAME",
+                   help="a named pipeline: sormp+sgw_mhb (default), somp+sgw_mhb (as published), kg, smp+mhb, "
+                        "somp+sgw")
+    p.add_argument("--dictionary", help="dictionary registry name (default sgw_mhb with n_scales=6, lower=1)")
+    p.add_argument("--solver", help="solver registry name (default sormp)")
     p.add_argument("--dictionary-param", action="append", metavar="KEY=VALUE",
                    help="a dictionary parameter (repeatable), e.g. n_scales=5")
     p.add_argument("--solver-param", action="append", metavar="KEY=VALUE",

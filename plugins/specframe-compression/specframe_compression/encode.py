@@ -1,30 +1,33 @@
-"""Mesh compression by sparse approximation of the vertex coordinates, patch by patch (chapter 3).
+"""Mesh compression by sparse approximation of the vertex coordinates, patch by patch (chapter 3),
+with rate–distortion decisions per patch.
 
 ``compress(mesh, ratio)`` runs the method end to end:
 
 1. the mesh is normalized to unit surface area (area-weighted centroid at the origin), the frame in
    which the method measures errors; the transform is stored so the decoder returns the original
    frame;
-2. each connected component is partitioned by METIS into patches of at most ``patch_size`` vertices
+2. the connectivity is coded in traversal order and the vertices are renumbered in that order
+   (:mod:`specframe_compression.format.faces`; ``keep_order=True`` keeps the input's order), so that
+   the geometry below is coded in traversal order too;
+3. each connected component is partitioned by METIS into patches of at most ``patch_size`` vertices
    (:mod:`specframe_compression.patches`);
-3. on each patch the pipeline's dictionary is built from the patch's **graph** Laplacian (connectivity
-   only, so the decoder rebuilds it; eigenbases are canonical, :func:`specframe.spectral.eigen.canonical_eigenbasis`)
-   and the solver codes the three coordinate functions under the atom budget that eq. 3.3.8 gives
-   for the target ratio Γ (:mod:`specframe_compression.budget`);
-4. the coefficients are quantized on one grid shared by all patches (step ``Δ = d / 2^bits``, ``d`` the
-   bounding-box diagonal of the unit-area mesh), the reconstruction is the decoder's (the atoms times
-   the dequantized coefficients), and the patches are stitched (each vertex belongs to one patch);
-5. a patch whose budget is below one atom, or that has no face of its own, stores its quantized
-   coordinates instead (``raw`` patches, reported; :mod:`specframe_compression.patch_coding`);
-6. optionally (``smoothing="auto"``, the default) a decoder-side smoothing filter, like a video
-   codec's deblocking filter: one step ``v ← v − α (v − mean of v's neighbours)`` over the whole
-   mesh (uniform weights: connectivity only), with the strength ``α`` chosen by the encoder from
-   :data:`~specframe_compression.smoothing.SMOOTHING_CANDIDATES` to minimize the combined error (eq. 3.4.4) and stored in the file
-   (α = 0 when nothing helps: then the filter is off; :mod:`specframe_compression.smoothing`).
+4. on each patch the pipeline's dictionary is built from the patch's **graph** Laplacian (connectivity
+   only, so the decoder rebuilds it) and the solver codes the three coordinate functions under the
+   atom budget of eq. 3.3.8 (:mod:`specframe_compression.budget`); from that code, the Karni–Gotsman
+   truncations and a residual layer (the quantized remainder predicted from neighbours) the
+   patch's rate–distortion options are tabulated (:mod:`specframe_compression.rd`);
+5. one Lagrange multiplier λ picks in every patch the option of least ``D + λR``; λ comes from
+   the target: ``ratio`` (Γ) — the file is no larger than the pipeline's own code at Γ would be;
+   ``bpv`` — the file's bits per vertex; ``max_error`` — every vertex within that distance of its
+   original (the residual's grid is set by it, and the options of fewest bits are taken);
+6. coefficients and residuals are quantized on grids shared by all patches (seams do not open);
+   the reconstruction is the decoder's;
+7. optionally (``smoothing="auto"``, the default; off under ``max_error``) a decoder-side smoothing
+   filter with the strength chosen by the encoder (:mod:`specframe_compression.smoothing`).
 
-The result, :class:`~specframe_compression.model.CompressedMesh`, holds the reconstruction, the report (ratios, real file size
-and bits per vertex, errors, timings) and writes the file of :mod:`specframe_compression.format.codec`.
-:func:`~specframe_compression.decode.decompress` reads it back and rebuilds every dictionary from the connectivity.
+The result, :class:`~specframe_compression.model.CompressedMesh`, holds the reconstruction (in the
+file's vertex order), the report (real file size by part, errors, timings) and writes the file of
+:mod:`specframe_compression.format.codec`.
 
 Conventions: errors are measured on the unit-area mesh (:mod:`specframe.mesh.metrics`); ``bpv`` = bits per
 vertex of the file (geometry: everything but the connectivity section; connectivity: that section).
@@ -32,6 +35,7 @@ vertex of the file (geometry: everything but the connectivity section; connectiv
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -41,38 +45,92 @@ from specframe.mesh import Mesh
 from specframe.mesh.metrics import error_report
 from specframe_compression.budget import ACCOUNTING_BITS, check_ratio, code_bits
 from specframe_compression.format.codec import encode, section_sizes
+from specframe_compression.format.entropy import encode_ints
+from specframe_compression.format.faces import encode_connectivity
+from specframe_compression.format.labels import encode_labels
 from specframe_compression.format.quantize import DEFAULT_BITS, check_bits, quantization_step
-from specframe_compression.model import CompressedMesh, CompressionReport, Frame
+from specframe_compression.model import CompressedMesh, Frame, short_float
 from specframe_compression.parallel import map_patches
-from specframe_compression.patch_coding import encode_patch
+from specframe_compression.patch_coding import Targets, analyse_patch, finish_patch
 from specframe_compression.patches import DEFAULT_PATCH_SIZE, MAX_PATCH_SIZE, partition, patches
-from specframe_compression.pipeline import Pipeline
+from specframe_compression.pipeline import DEFAULT_DICTIONARY_PARAMS, DEFAULT_SOLVER_PARAMS, Pipeline
+from specframe_compression.rd import LAMBDA_RANGE, cheapest, solve_lambda
+from specframe_compression.report import build_report
 from specframe_compression.smoothing import check_smoothing, choose_smoothing, smooth
 
+#: Bits of the header and section records a bits-per-vertex target reserves at first (deflated JSON
+#: header and section records, about 250 bytes); the passes below correct it by the real size.
+_HEADER_BITS = 8 * 250
+#: Rate-control passes of a ``bpv`` target (decide, write, compare the real size, decide again).
+_RATE_PASSES = 6
 
-def compress(mesh: Mesh, ratio: float = 0.2, *, dictionary: str = "sgw_mhb", solver: str = "somp",
+
+def _finish(mesh, frame, pipeline, ratio, bits, step, patch_size, labels, parts, tables, choice, unit, faces, conn,
+            targets, target, smoothing) -> CompressedMesh:
+    """The chosen codes, the reconstruction (smoothed), the file's bytes."""
+    codes = [finish_patch(p, unit[p.vertices], tb, int(c), targets) for p, tb, c in zip(parts, tables, choice)]
+    recon = np.empty_like(unit)
+    for p, code in zip(parts, codes):
+        recon[p.vertices] = code.reconstruction
+    t = time.perf_counter()
+    alpha = choose_smoothing(unit, recon, faces) if smoothing == "auto" else smoothing
+    recon = smooth(recon, faces, alpha)
+    result = CompressedMesh(mesh, frame, pipeline, ratio, bits, step, int(patch_size), labels, codes, alpha,
+                            unit, recon, connectivity=conn, res_step=targets.res_step, target=target)
+    result.seconds_smoothing = time.perf_counter() - t
+    result.data = encode(result)
+    return result
+
+
+def check_target(value, name: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ParameterError(f"{name} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def _budget_for_bpv(bpv: float) -> float:
+    """The pipeline's largest budget Γ for a bits-per-vertex target (a code of Γ costs roughly
+    30 Γ bits per vertex; past that the residual layer takes over)."""
+    return float(min(0.4, max(0.02, bpv / 25.0)))
+
+
+def compress(mesh: Mesh, ratio: float = 0.2, *, bpv: float | None = None, max_error: float | None = None,
+             keep_order: bool = False, dictionary: str | None = None, solver: str | None = None,
              dictionary_params: dict | None = None, solver_params: dict | None = None,
              pipeline: Pipeline | None = None, patch_size: int = DEFAULT_PATCH_SIZE, bits: int = DEFAULT_BITS,
-             smoothing: "float | str" = "auto", jobs: int = 1, progress: bool = False,
-             hausdorff: bool = True) -> CompressedMesh:
-    """Compress ``mesh`` at the target ratio Γ (see the module docstring).
+             smoothing: "float | str" = "auto", rate_distortion: bool = True, jobs: int = 1,
+             progress: bool = False, hausdorff: bool = True) -> CompressedMesh:
+    """Compress ``mesh`` (see the module docstring).
 
     Parameters
     ----------
     mesh : Mesh
     ratio : float in (0, 1]
-        Γ of eq. 3.3.8 (0.2 = 20 %): sets every patch's atom budget.
+        Γ of eq. 3.3.8 (0.2 = 20 %): every patch's atom budget, and (without ``bpv``/``max_error``)
+        the rate: the file is at most as large as the pipeline's own code at Γ.
+    bpv : float, optional
+        Target bits per vertex of the whole file (connectivity included); the report has the real size.
+    max_error : float, optional
+        Every vertex of the reconstruction within this Euclidean distance of its original, on the
+        unit-area mesh (the frame of every error in the report); the smoothing filter is off.
+    keep_order : bool
+        Keep the input's vertex and face order (costlier connectivity); default: traversal order.
     dictionary, solver : str
-        Registry names (``mhb``/``sgw``/``sgw_mhb``, ``smp``/``somp``/``truncation``/…), with
-        ``dictionary_params``/``solver_params``; or a whole ``pipeline``.
+        Registry names (default ``sgw_mhb`` with ``n_scales=6, lower=1.0`` when no dictionary is
+        named, and ``sormp``), with ``dictionary_params``/``solver_params``; or a whole ``pipeline``
+        (:data:`~specframe_compression.pipeline.NAMED_PIPELINES`).
     patch_size : int
-        Most vertices per patch (METIS); a component smaller than this is one patch. No patch may
-        exceed :data:`MAX_PATCH_SIZE` (10 000), the largest a decoder rebuilds.
+        Most vertices per patch (METIS); at most :data:`MAX_PATCH_SIZE`.
     bits : int
-        Quantization grid: step ``Δ = d / 2^bits`` (``d`` the unit-area bounding-box diagonal).
+        Coefficient grid: step ``Δ = d / 2^bits`` (``d`` the unit-area bounding-box diagonal); the
+        residual grid is ``Δ`` too (coarser ones ``Δ·2^j`` are options), except under ``max_error``.
     smoothing : "auto" or float in [0, 1]
-        Strength α of the decoder-side smoothing filter (module docstring, step 6); ``"auto"`` lets the
-        encoder choose it, 0 turns it off (the method as published).
+        Strength α of the decoder-side smoothing filter (0 = off).
+    rate_distortion : bool
+        False: every patch stores the pipeline's own code at its Γ budget on the grid Δ (the method
+        as published, e.g. for Table 3.1 at equal Γ); no per-patch choice, no residual; only ``ratio``.
     jobs : int
         Local processes coding patches in parallel (each with one patch in memory at a time).
     progress : bool
@@ -83,60 +141,114 @@ def compress(mesh: Mesh, ratio: float = 0.2, *, dictionary: str = "sgw_mhb", sol
     ratio = check_ratio(ratio)
     bits = check_bits(bits)
     smoothing = check_smoothing(smoothing)
+    bpv, max_error = check_target(bpv, "bpv"), check_target(max_error, "max_error")
+    if bpv is not None and max_error is not None:
+        raise ParameterError("give one target: bpv (the file's size) or max_error (every vertex's error), not both")
+    if not rate_distortion and (bpv is not None or max_error is not None):
+        raise ParameterError("bpv and max_error targets need the rate-distortion choice (rate_distortion=True); "
+                             "without it the ratio alone sets each patch's code")
     if not isinstance(mesh, Mesh):
         raise ParameterError(f"compress needs a specframe.Mesh, got {type(mesh).__name__}")
     if pipeline is None:
-        pipeline = Pipeline(dictionary, solver, dict(dictionary_params or {}), dict(solver_params or {}))
+        params = dictionary_params if dictionary_params is not None or dictionary is not None \
+            else DEFAULT_DICTIONARY_PARAMS
+        sparams = solver_params if solver_params is not None or solver is not None else DEFAULT_SOLVER_PARAMS
+        pipeline = Pipeline(dictionary or "sgw_mhb", solver or "sormp", dict(params or {}), dict(sparams or {}))
     pipeline.make_dictionary(), pipeline.make_solver()  # resolve names and parameters before any work
     stages: dict[str, float] = {}
     t0 = time.perf_counter()
     frame = Frame.of(mesh)
-    unit = frame.forward(mesh.vertices)
-    step = quantization_step(unit, bits)
-    labels = partition(mesh.faces, mesh.n_vertices, patch_size)
+    conn = encode_connectivity(mesh.faces, mesh.n_vertices, keep_order=bool(keep_order))
+    unit = frame.forward(mesh.vertices)[conn.order]
+    faces = conn.faces
+    stages["connectivity"] = time.perf_counter() - t0
+    t = time.perf_counter()
+    step = short_float(quantization_step(unit, bits))
+    labels = partition(faces, mesh.n_vertices, patch_size)
     largest = int(np.bincount(labels).max())
     if largest > MAX_PATCH_SIZE:
         raise ParameterError(f"patch_size={patch_size} gives a patch of {largest} vertices, above MAX_PATCH_SIZE = "
                              f"{MAX_PATCH_SIZE}, the largest patch a decoder rebuilds (its dictionary needs a dense "
                              f"eigenbasis of n_p² doubles): use patch_size ≤ {MAX_PATCH_SIZE} (the method's is "
                              f"{DEFAULT_PATCH_SIZE})")
-    parts = patches(mesh.faces, labels)
-    stages["partition"] = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    args = [(p, unit[p.vertices], pipeline, ratio, step) for p in parts]
-    codes = map_patches(encode_patch, args, jobs=jobs, progress=progress, desc="compress")
-    recon = np.empty_like(unit)
-    for p, code in zip(parts, codes):
-        recon[p.vertices] = code.reconstruction
-    stages["code"] = time.perf_counter() - t1
-    t4 = time.perf_counter()
-    alpha = choose_smoothing(unit, recon, mesh.faces) if smoothing == "auto" else smoothing
-    recon = smooth(recon, mesh.faces, alpha)
-    stages["smoothing"] = time.perf_counter() - t4
-    result = CompressedMesh(mesh, frame, pipeline, ratio, bits, step, int(patch_size), labels, codes, alpha,
-                            unit, recon)
-    t2 = time.perf_counter()
-    data = result.data = encode(result)
-    stages["write"] = time.perf_counter() - t2
+    parts = patches(faces, labels)
+    stages["partition"] = time.perf_counter() - t
+    if max_error is not None:
+        targets = Targets(step, short_float(2.0 * max_error / math.sqrt(3.0) * (1 - 1e-8)), ratio, res_shifts=(0,),
+                          residual_only=True)
+        target = f"max_error={max_error:g}"
+        smoothing = 0.0
+    elif bpv is not None:
+        targets = Targets(step, step, _budget_for_bpv(bpv))
+        target = f"bpv={bpv:g}"
+    else:
+        targets = Targets(step, step, ratio, rate_distortion=bool(rate_distortion))
+        target = f"ratio={ratio:g}" + ("" if rate_distortion else " (method only)")
+    t = time.perf_counter()
+    args = [(p, unit[p.vertices], pipeline, targets) for p in parts]
+    tables = map_patches(analyse_patch, args, jobs=jobs, progress=progress, desc="compress")
+    stages["code"] = time.perf_counter() - t
+    t = time.perf_counter()
+    fixed_bits = 8.0 * (len(conn.data) + len(encode_ints(encode_labels(labels, faces))) + 12 * len(parts)) \
+        + _HEADER_BITS
+    lam = float("nan")
+    if max_error is not None or not rate_distortion:
+        choice = cheapest(tables)  # under max_error every option bounds the error; without RD there is one
+    elif bpv is not None:
+        budget = bpv * mesh.n_vertices - fixed_bits
+        lam, choice = solve_lambda(tables, budget)
+    else:
+        budget = sum(tb.reference[1] if np.isfinite(tb.reference[1]) else float(tb.R.min()) for tb in tables)
+        lam, choice = solve_lambda(tables, budget)
+    stages["decide"] = time.perf_counter() - t
+    best = None
+    under, over = None, None  # (budget, real bits) pairs that met / missed a bpv target
+    for attempt in range(_RATE_PASSES):
+        t = time.perf_counter()
+        result = _finish(mesh, frame, pipeline, ratio, bits, step, patch_size, labels, parts, tables, choice,
+                         unit, faces, conn, targets, target, smoothing)
+        result.lagrange = lam
+        stages["smoothing"] = stages.get("smoothing", 0.0) + result.seconds_smoothing
+        stages["write"] = stages.get("write", 0.0) + time.perf_counter() - t - result.seconds_smoothing
+        if bpv is None:
+            best = result
+            break
+        # the rate model is an estimate: steer the geometry budget by what the file really took
+        # (secant steps, then bisection between a budget that met the target and one that missed it)
+        goal, real = bpv * mesh.n_vertices, 8.0 * len(result.data)
+        if real <= goal:
+            if best is None or len(result.data) > len(best.data) or 8.0 * len(best.data) > goal:
+                best = result
+            under = (budget, real) if under is None or budget > under[0] else under
+            if real > 0.97 * goal or lam <= LAMBDA_RANGE[0]:
+                break
+        else:
+            over = (budget, real) if over is None or budget < over[0] else over
+            if best is None:
+                best = result
+            if lam >= LAMBDA_RANGE[1]:
+                break  # even the cheapest choice misses: the connectivity and header alone exceed it
+        t = time.perf_counter()
+        if under is not None and over is not None:
+            budget = 0.5 * (under[0] + over[0])
+        else:
+            budget -= real - 0.985 * goal
+        lam, choice = solve_lambda(tables, budget)
+        stages["decide"] += time.perf_counter() - t
+    result, lam = best, best.lagrange
+    codes = result.codes
+    recon = result.unit_reconstruction
+    data = result.data
     seconds = time.perf_counter() - t0
-    t3 = time.perf_counter()
-    errors = error_report(unit, recon, mesh.faces, hausdorff=hausdorff)
-    stages["metrics"] = time.perf_counter() - t3
-    sizes = section_sizes(data)
-    n = mesh.n_vertices
+    t = time.perf_counter()
+    errors = error_report(unit, recon, faces, hausdorff=hausdorff)
+    stages["metrics"] = time.perf_counter() - t
     prefix = pipeline.prefix_support()
-    accounted = sum(code_bits(c.q.shape[0], c.m, prefix=prefix) if c.mode == "atoms"
-                    else 3 * c.q.shape[0] * ACCOUNTING_BITS for c in codes) / (3.0 * n * ACCOUNTING_BITS)
-    raw = [c for c in codes if c.mode == "raw"]
-    result.report = CompressionReport(
-        pipeline=pipeline.label, ratio=ratio, accounted_ratio=float(accounted), smoothing=alpha, n_vertices=n,
-        n_faces=mesh.n_faces, n_patches=len(parts), raw_patches=len(raw),
-        n_atoms=int(sum(c.q.shape[0] for c in codes if c.mode == "atoms")), bits=bits,
-        file_bytes=len(data), geometry_bytes=len(data) - sizes["connectivity"],
-        connectivity_bytes=sizes["connectivity"], geometry_bpv=8.0 * (len(data) - sizes["connectivity"]) / n,
-        connectivity_bpv=8.0 * sizes["connectivity"] / n, bpv=8.0 * len(data) / n,
-        geometric_error=errors.geometric, differential_error=errors.differential, combined_error=errors.combined,
-        rms_error=errors.rms, hausdorff_distance=errors.hausdorff, seconds=seconds, seconds_by_stage=stages,
-        raw_reasons=[f"patch {c.index}: {c.reason}" for c in raw],
-    )
+    # eq. 3.3.8 of the atoms (a patch without atoms counts as its raw coordinates); the residuals are
+    # outside the method's accounting (their real bits are in the report)
+    accounted = sum(code_bits(c.q.shape[0], c.m, prefix=prefix) if c.base == "atoms"
+                    else 3 * p.n_vertices * ACCOUNTING_BITS for c, p in zip(codes, parts)) \
+        / (3.0 * mesh.n_vertices * ACCOUNTING_BITS)
+    result.report = build_report(result, section_sizes(data), errors, accounted=float(accounted), lam=lam,
+                                 seconds=seconds, stages=stages, tables=tables)
     return result

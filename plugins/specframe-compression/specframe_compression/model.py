@@ -17,6 +17,11 @@ from specframe.mesh import Mesh
 from specframe_compression.pipeline import Pipeline
 
 
+def short_float(x: float) -> float:
+    """``x`` rounded to 9 significant digits (so the header's JSON writes it in at most ~15 characters)."""
+    return float(f"{float(x):.9g}")
+
+
 @dataclass(frozen=True)
 class Frame:
     """``V_unit = (V − centroid) · scale``: the unit-area frame of the method."""
@@ -31,7 +36,8 @@ class Frame:
         if not total > 0:
             raise ParameterError(f"{mesh!r} has zero surface area: it cannot be normalized to unit area for compression")
         centroid = (areas[:, None] * mesh.vertices[mesh.faces].mean(axis=1)).sum(0) / total
-        return cls(tuple(float(c) for c in centroid), float(1.0 / np.sqrt(total)))
+        # 9 significant digits: a short header, and any frame serves as long as both sides use it
+        return cls(tuple(short_float(c) for c in centroid), short_float(1.0 / np.sqrt(total)))
 
     def forward(self, V: np.ndarray) -> np.ndarray:
         return (np.asarray(V, dtype=np.float64) - np.asarray(self.centroid)) * self.scale
@@ -42,28 +48,54 @@ class Frame:
 
 @dataclass
 class PatchCode:
-    """The code of one patch.
+    """The code of one patch: a base and an optional residual.
 
-    ``mode``: ``"atoms"`` (``support (k,)`` ascending atom indices, ``q (k, 3)`` quantized coefficients)
-    or ``"raw"`` (``q (n_p, 3)`` quantized unit-area coordinates, ``support`` empty). ``m``: dictionary
-    size (0 for raw); ``budget``: atoms allowed by the ratio; ``reconstruction (n_p, 3)`` the decoder's
-    unit-area coordinates; ``reason`` why a patch is raw.
+    ``base``: ``"atoms"`` (``support (k,)`` ascending atom indices, ``q (k, 3)`` quantized
+    coefficients on the grid ``Δ·2^coef_shift``) or ``"none"`` (nothing: ``support``/``q`` empty).
+    ``residual_shift``: −1 for no residual, else the residual ``residual (n_p, 3)`` holds the
+    prediction symbols (``predictor``, :mod:`specframe_compression.format.prediction`) of the
+    quantized remainder on the grid ``Δ_r·2^residual_shift``. ``m``: dictionary size (0 if none was
+    built); ``reconstruction (n_p, 3)`` the decoder's unit-area coordinates; ``reason`` why a patch
+    has no atoms to choose from; ``label`` which candidate the base was; ``bits`` the estimated
+    bits of its supports, coefficients and residual.
     """
 
     index: int
-    mode: str
+    base: str
     support: np.ndarray
     q: np.ndarray
     m: int = 0
-    budget: int = 0
+    coef_shift: int = 0
+    residual_shift: int = -1
+    predictor: int = 0
+    residual: np.ndarray | None = None
     reconstruction: np.ndarray | None = None
     reason: str = ""
     seconds: float = 0.0
+    label: str = ""
+    bits: dict = field(default_factory=dict)
+
+    @property
+    def mode(self) -> str:
+        """``"atoms"``, ``"atoms+residual"`` or ``"residual"`` (coordinates predicted from neighbours)."""
+        if self.base == "none":
+            return "residual"
+        return "atoms+residual" if self.residual_shift >= 0 else "atoms"
 
 
 @dataclass
 class CompressionReport:
-    """What a compression achieved (all errors on the unit-area mesh; see :mod:`specframe.mesh.metrics`)."""
+    """What a compression achieved (all errors on the unit-area mesh; see :mod:`specframe.mesh.metrics`).
+
+    ``section_bytes``: the file's bytes by part — ``connectivity``, ``labels``, ``modes``,
+    ``supports``, ``coefficients``, ``residual``, ``fingerprint`` and ``header`` (signature, JSON
+    header, section records) — summing to ``file_bytes``; ``section_bpv`` the same in bits per vertex.
+    ``modes``: how many patches use each mode (``atoms``, ``atoms+residual``, ``residual``) and
+    ``bases``: how many took their base from the pipeline's code or from Karni–Gotsman's.
+    ``vertex_order``: ``"traversal"`` or ``"input"``; ``target`` what was asked (``ratio=…``,
+    ``bpv=…``, ``max_error=…``); ``lagrange`` the λ of the choice (NaN under ``max_error``);
+    ``max_vertex_error`` the largest ``‖v − v′‖``.
+    """
 
     pipeline: str
     ratio: float
@@ -89,21 +121,35 @@ class CompressionReport:
     seconds: float
     seconds_by_stage: dict[str, float] = field(default_factory=dict)
     raw_reasons: list[str] = field(default_factory=list)
+    section_bytes: dict[str, int] = field(default_factory=dict)
+    section_bpv: dict[str, float] = field(default_factory=dict)
+    modes: dict[str, int] = field(default_factory=dict)
+    bases: dict[str, int] = field(default_factory=dict)
+    vertex_order: str = "traversal"
+    connectivity_method: str = ""
+    target: str = ""
+    lagrange: float = float("nan")
+    max_vertex_error: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
     def __str__(self) -> str:
+        parts = ", ".join(f"{k} {v:.2f}" for k, v in self.section_bpv.items() if v > 0)
         lines = [
-            f"pipeline           {self.pipeline}",
-            f"vertices / faces   {self.n_vertices:,} / {self.n_faces:,} in {self.n_patches} patches"
-            + (f" ({self.raw_patches} stored raw)" if self.raw_patches else ""),
+            f"pipeline           {self.pipeline} (target {self.target}; λ = {self.lagrange:.3g})",
+            f"vertices / faces   {self.n_vertices:,} / {self.n_faces:,} in {self.n_patches} patches "
+            f"({self.vertex_order} order, {self.connectivity_method})",
+            "modes              " + ", ".join(f"{k} {v}" for k, v in self.modes.items() if v)
+            + ("; bases " + ", ".join(f"{k} {v}" for k, v in self.bases.items() if v) if self.bases else ""),
             f"ratio              {self.ratio:.3f} target, {self.accounted_ratio:.3f} by eq. 3.3.8 "
             f"({self.n_atoms:,} atoms); smoothing filter α = {self.smoothing:g}",
             f"file               {self.file_bytes:,} bytes: {self.bpv:.2f} bpv = {self.geometry_bpv:.2f} geometry "
             f"+ {self.connectivity_bpv:.2f} connectivity ({self.bits}-bit grid)",
+            f"bpv by part        {parts}",
             f"errors (unit area) geometric {self.geometric_error:.3e}, differential {self.differential_error:.3e}, "
-            f"combined {self.combined_error:.3e}, RMS {self.rms_error:.3e}, Hausdorff {self.hausdorff_distance:.3e}",
+            f"combined {self.combined_error:.3e}, RMS {self.rms_error:.3e}, max {self.max_vertex_error:.3e}, "
+            f"Hausdorff {self.hausdorff_distance:.3e}",
             f"seconds            {self.seconds:.2f} ("
             + ", ".join(f"{k} {v:.2f}" for k, v in self.seconds_by_stage.items()) + ")",
         ]
@@ -117,7 +163,13 @@ class CompressedMesh:
     Attributes: ``mesh`` (the input), ``frame`` (unit-area transform), ``pipeline``, ``ratio``,
     ``bits``, ``step`` (Δ), ``patch_size``, ``labels (n,)``, ``codes`` (one :class:`PatchCode` per
     patch), ``smoothing`` (α of the decoder's filter), ``unit_original``/``unit_reconstruction``
-    ``(n, 3)`` (unit-area frame, after the filter), ``report``, ``data`` (the file's bytes).
+    ``(n, 3)`` (unit-area frame, after the filter), ``report``, ``data`` (the file's bytes),
+    ``connectivity`` (:class:`~specframe_compression.format.faces.Connectivity`), ``res_step`` (Δ_r),
+    ``target``.
+
+    Everything per vertex is in the **file's vertex order**: ``vertex_order[i]`` is the input vertex
+    that is vertex ``i`` of the file, of ``unit_original``/``unit_reconstruction`` and of the
+    decoded mesh (the identity with ``keep_order=True``); ``faces`` are the coded faces in that order.
     """
 
     mesh: Mesh
@@ -134,11 +186,30 @@ class CompressedMesh:
     unit_reconstruction: np.ndarray
     report: CompressionReport | None = None
     data: bytes = b""
+    connectivity: Any = None
+    res_step: float = 0.0
+    target: str = ""
+
+    @property
+    def vertex_order(self) -> np.ndarray:
+        """``(n,)``: file vertex ``i`` is input vertex ``vertex_order[i]``."""
+        return self.connectivity.order
+
+    @property
+    def faces(self) -> np.ndarray:
+        """The faces ``(f, 3)`` as coded, in the file's vertex labels."""
+        return self.connectivity.faces
 
     @property
     def reconstruction(self) -> Mesh:
-        """The decoded mesh in the input's frame."""
-        return Mesh(self.frame.inverse(self.unit_reconstruction), self.mesh.faces, source=self.mesh.source)
+        """The decoded mesh in the input's frame, in the file's vertex order (what ``decompress`` returns)."""
+        return Mesh(self.frame.inverse(self.unit_reconstruction), self.faces, source=self.mesh.source)
+
+    def reconstruction_in_input_order(self) -> np.ndarray:
+        """The decoded vertices ``(n, 3)`` (input frame) in the input's vertex order."""
+        out = np.empty_like(self.unit_reconstruction)
+        out[self.vertex_order] = self.frame.inverse(self.unit_reconstruction)
+        return out
 
     @property
     def errors(self) -> np.ndarray:

@@ -98,10 +98,20 @@ class Pipeline:
 
 #: Karni–Gotsman spectral compression: the first Γ·n eigenvectors of the patch's graph Laplacian.
 KARNI_GOTSMAN = Pipeline("mhb", "truncation")
-#: The method's four pipelines (section 3.4.2), by label.
+#: The method's four pipelines (section 3.4.2), by label; ``somp+sgw_mhb`` is the dissertation's
+#: exact pipeline (4 scales from 2/λmax to 40/λmax).
 METHOD_PIPELINES = {
     "kg": KARNI_GOTSMAN,
     "smp+mhb": Pipeline("mhb", "smp"),
     "somp+sgw": Pipeline("sgw", "somp"),
     "somp+sgw_mhb": Pipeline("sgw_mhb", "somp"),
 }
+#: The dictionary parameters of the default pipeline (6 scales from 1/λmax to 40/λmax).
+DEFAULT_DICTIONARY_PARAMS = {"n_scales": 6, "lower": 1.0}
+#: The solver parameters of the default pipeline: correlations in float32 (least squares in float64).
+DEFAULT_SOLVER_PARAMS = {"correlation_dtype": "float32"}
+#: The default pipeline, the best measured (docs/benchmarks.md, Table 3.1 variant (d)): the
+#: order-recursive pursuit on SGW+MHB with 6 scales.
+DEFAULT_PIPELINE = Pipeline("sgw_mhb", "sormp", dict(DEFAULT_DICTIONARY_PARAMS), dict(DEFAULT_SOLVER_PARAMS))
+#: Every pipeline a user can name (``specframe compress --pipeline``).
+NAMED_PIPELINES = {**METHOD_PIPELINES, "sormp+sgw_mhb": DEFAULT_PIPELINE}

@@ -39,6 +39,10 @@ class CompressionTask(Task):
         The decoder's smoothing filter; 0 = the method as published.
     hausdorff : bool
         Measure the Hausdorff distance (NaN when False).
+    bpv, max_error : float, optional
+        Targets instead of the ratio's rate (:func:`specframe_compression.compress`).
+    keep_order : bool
+        Keep the input's vertex order (default: traversal order).
     """
 
     name = "compression"
@@ -53,12 +57,18 @@ class CompressionTask(Task):
     )
 
     def __init__(self, ratio: float = 0.2, patch_size: int = DEFAULT_PATCH_SIZE, bits: int = DEFAULT_BITS,
-                 smoothing: "float | str" = "auto", hausdorff: bool = True):
+                 smoothing: "float | str" = "auto", hausdorff: bool = True, bpv: float | None = None,
+                 max_error: float | None = None, keep_order: bool = False):
+        from specframe_compression.encode import check_target
+
         check_ratio(ratio)
         check_int("patch_size", patch_size, low=4, owner=self.name)
         check_bits(bits)
         check_smoothing(smoothing)
         check_bool("hausdorff", hausdorff, owner=self.name)
+        check_bool("keep_order", keep_order, owner=self.name)
+        check_target(bpv, "bpv"), check_target(max_error, "max_error")
+        self.bpv, self.max_error, self.keep_order = bpv, max_error, keep_order
         self.ratio = ratio
         self.patch_size = patch_size
         self.bits = bits
@@ -67,21 +77,22 @@ class CompressionTask(Task):
 
     def check_pipeline(self, *, dictionary=None, solver=None, dictionary_params=None, solver_params=None) -> None:
         """The decoder rebuilds the dictionary from connectivity: :meth:`Pipeline.make_dictionary` checks it."""
-        pipeline = Pipeline(dictionary or "sgw_mhb", solver or "somp", dict(dictionary_params or {}),
+        pipeline = Pipeline(dictionary or "sgw_mhb", solver or "sormp", dict(dictionary_params or {}),
                             dict(solver_params or {}))
         pipeline.make_dictionary(), pipeline.make_solver()
 
     def run(self, mesh, *, dictionary=None, solver=None, dictionary_params=None, solver_params=None,
             seed: int = 0) -> TaskResult:
-        result = compress(mesh, self.ratio, dictionary=dictionary or "sgw_mhb", solver=solver or "somp",
-                          dictionary_params=dict(dictionary_params or {}), solver_params=dict(solver_params or {}),
-                          patch_size=self.patch_size, bits=self.bits, smoothing=self.smoothing,
-                          hausdorff=self.hausdorff)
+        result = compress(mesh, self.ratio, bpv=self.bpv, max_error=self.max_error, keep_order=self.keep_order,
+                          dictionary=dictionary, solver=solver, dictionary_params=dictionary_params,
+                          solver_params=solver_params, patch_size=self.patch_size, bits=self.bits,
+                          smoothing=self.smoothing, hausdorff=self.hausdorff)
         report = result.report
         data = report.to_dict()
         metrics = {k: float(data[k]) for k in COMPRESSION_METRICS}
         info: dict[str, Any] = {"pipeline": report.pipeline, "smoothing": report.smoothing,
-                                "file_bytes": report.file_bytes}
+                                "file_bytes": report.file_bytes, "section_bytes": report.section_bytes,
+                                "modes": report.modes, "vertex_order": report.vertex_order}
         if report.raw_reasons:
             info["raw_patches"] = report.raw_reasons
         timings = {"seconds": float(report.seconds), **{k: float(v) for k, v in report.seconds_by_stage.items()}}

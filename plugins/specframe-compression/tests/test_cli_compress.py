@@ -43,6 +43,11 @@ def test_compress_with_pipeline_parameters_and_a_text_report(tmp_path, capsys):
     (["--dictionary-param", "n_scales"], "KEY=VALUE"),
     (["--smoothing", "strong"], "smoothing"),
     (["--dictionary", "mhb", "--dictionary-param", "laplacian=cotangent"], "connectivity"),
+    (["--bpv", "-3"], "bpv must be a positive number"),
+    (["--max-error", "0"], "max_error must be a positive number"),
+    (["--bpv", "8", "--max-error", "0.01"], "give one target"),
+    (["--pipeline", "sormp+sgw"], "did you mean"),
+    (["--pipeline", "kg", "--solver", "somp"], "--pipeline names a whole pipeline"),
 ])
 def test_bad_options_give_one_clear_line(tmp_path, capsys, argv, message):
     assert main(["compress", SHAPE, "-o", str(tmp_path / "x.sfc"), *argv]) == 1
@@ -63,3 +68,33 @@ def test_help_teaches_the_pipelines(capsys):
         main(["compress", "--help"])
     text = capsys.readouterr().out
     assert "Karni-Gotsman" in text and "--ratio" in text and "--jobs" in text and "bpv" in text
+    assert "--max-error" in text and "--keep-order" in text and "--pipeline" in text and "traversal" in text
+
+
+BIG = "gen:bumpy_sphere:subdivisions=3"
+
+
+def test_bpv_max_error_and_keep_order_targets(tmp_path, capsys):
+    import numpy as np
+
+    out = tmp_path / "b.sfc"
+    assert main(["compress", BIG, "-o", str(out), "--bpv", "24", "--patch-size", "200", "--json",
+                 "--no-hausdorff"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["bpv"] <= 24.0 and report["target"] == "bpv=24"
+    assert set(report["section_bytes"]) >= {"connectivity", "labels", "modes", "supports", "coefficients", "residual"}
+    assert sum(report["section_bytes"].values()) == report["file_bytes"] == out.stat().st_size
+    assert main(["compress", BIG, "-o", str(out), "--max-error", "0.003", "--patch-size", "200", "--json",
+                 "--no-hausdorff"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["max_vertex_error"] <= 0.003 and report["smoothing"] == 0.0
+    assert main(["compress", BIG, "-o", str(out), "--keep-order", "--pipeline", "kg", "--patch-size", "200",
+                 "--json", "--no-hausdorff"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["vertex_order"] == "input" and report["pipeline"] == "truncation+mhb"
+    assert main(["decompress", str(out), "-o", str(tmp_path / "d.ply")]) == 0
+    from specframe.plugin.hooks import load_mesh
+
+    decoded, original = Mesh.load(tmp_path / "d.ply"), load_mesh(BIG, False)
+    np.testing.assert_array_equal(decoded.faces, original.faces)  # the input's order, face for face
+    assert np.abs(decoded.vertices - original.vertices).max() < 0.1

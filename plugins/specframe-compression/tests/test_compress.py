@@ -14,7 +14,9 @@ from specframe.errors import ParameterError
 from specframe.mesh.metrics import combined_error, geometric_error
 from specframe_compression import KARNI_GOTSMAN, METHOD_PIPELINES, Pipeline, budget, compress, decompress
 from specframe_compression.format import codec
+from specframe_compression.format.faces import TRAVERSAL_AVAILABLE
 from specframe_compression.patches import partition, patches
+from specframe_compression.pipeline import DEFAULT_PIPELINE, NAMED_PIPELINES
 from specframe_compression.smoothing import smooth
 
 
@@ -24,13 +26,39 @@ def _triangle_plus(mesh: Mesh) -> Mesh:
     return Mesh(np.vstack([mesh.vertices, tri]), np.vstack([mesh.faces, [[0, 1, 2]] + np.array(mesh.n_vertices)]))
 
 
+def _fin(mesh: Mesh) -> Mesh:
+    """``mesh`` plus a fin: two triangles on one of its edges, which then has four faces (non-manifold)."""
+    a, b = mesh.faces[0, 0], mesh.faces[0, 1]
+    mid = 0.5 * (mesh.vertices[a] + mesh.vertices[b])
+    far = mid + 0.5 * np.array([0.0, 0.0, 1.0]) + 0.3 * (mesh.vertices[a] - mesh.vertices[b])
+    far2 = mid + 0.5 * np.array([0.0, 1.0, 0.0])
+    n = mesh.n_vertices
+    return Mesh(np.vstack([mesh.vertices, far, far2]), np.vstack([mesh.faces, [[a, b, n], [b, a, n + 1]]]))
+
+
 SHAPES = {
     "sphere": shapes.icosphere(2),
     "torus": shapes.torus(major_sections=18, minor_sections=9),
     "cube": shapes.cube(2),
     "two components": shapes.two_spheres(2),
     "boundary": shapes.hemisphere(2),
+    "non-manifold edge": _fin(shapes.icosphere(2)),
 }
+
+
+def _face_set(F: np.ndarray) -> set:
+    """Faces as a set of oriented triangles, each rotated to start at its smallest vertex."""
+    out = set()
+    for f in np.asarray(F).tolist():
+        r = f.index(min(f))
+        out.add(tuple(f[r:] + f[:r]))
+    return out
+
+
+def _in_input_order(result, vertices: np.ndarray) -> np.ndarray:
+    out = np.empty_like(vertices)
+    out[result.vertex_order] = vertices
+    return out
 
 
 # --- the accounting of eq. 3.3.8 ------------------------------------------------------------------
@@ -121,23 +149,46 @@ def test_the_method_defaults_use_the_whole_eigenbasis():
     assert KARNI_GOTSMAN.prefix_support() and not METHOD_PIPELINES["somp+sgw_mhb"].prefix_support()
 
 
+def test_the_default_is_the_best_measured_pipeline_and_the_published_one_stays_by_name():
+    result = compress(shapes.icosphere(2), 0.3, patch_size=60, hausdorff=False)
+    assert result.pipeline == DEFAULT_PIPELINE and result.report.pipeline == "sormp+sgw_mhb"
+    assert DEFAULT_PIPELINE.effective_dictionary_params() == {"fraction": 1.0, "n_scales": 6, "lower": 1.0}
+    published = NAMED_PIPELINES["somp+sgw_mhb"]
+    assert (published.dictionary, published.solver, dict(published.dictionary_params)) == ("sgw_mhb", "somp", {})
+    assert compress(shapes.icosphere(2), 0.3, dictionary="sgw_mhb", solver="somp", patch_size=60).pipeline == published
+
+
 # --- round trips ---------------------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("keep_order", [False, True], ids=["traversal", "keep-order"])
 @pytest.mark.parametrize("name", list(SHAPES))
-def test_round_trip_decodes_the_encoder_reconstruction(name):
+def test_round_trip_decodes_the_encoder_reconstruction(name, keep_order):
     mesh = SHAPES[name]
-    result = compress(mesh, 0.3, patch_size=60, hausdorff=False)
+    result = compress(mesh, 0.3, patch_size=60, hausdorff=False, keep_order=keep_order)
     decoded = decompress(result.to_bytes())
     expected = result.reconstruction.vertices
     scale = np.abs(mesh.vertices).max()
-    assert np.abs(decoded.vertices - expected).max() <= 1e-6 * scale
-    np.testing.assert_array_equal(decoded.faces, mesh.faces)
+    assert np.abs(decoded.vertices - expected).max() <= 1e-9 * scale
+    np.testing.assert_array_equal(decoded.faces, result.faces)
+    order = result.vertex_order
+    assert sorted(order.tolist()) == list(range(mesh.n_vertices))
+    # the face set is the input's, up to the stated renumbering (exactly the input's with keep_order)
+    assert _face_set(order[decoded.faces]) == _face_set(mesh.faces)
+    if keep_order:
+        np.testing.assert_array_equal(decoded.faces, mesh.faces)
+        np.testing.assert_array_equal(order, np.arange(mesh.n_vertices))
+    assert codec.decode(result.to_bytes()).vertex_order == result.report.vertex_order \
+        == ("input" if keep_order or not TRAVERSAL_AVAILABLE else "traversal")
+    # each decoded vertex is near its own original
+    assert geometric_error(mesh.vertices, _in_input_order(result, decoded.vertices)) < 0.1 * scale
     report = result.report
     assert report.n_patches == int(result.labels.max()) + 1 >= 2
-    assert report.accounted_ratio <= 0.3 + 1e-12 or report.raw_patches
+    assert report.modes and sum(report.modes.values()) == report.n_patches
     assert report.file_bytes == len(result.to_bytes())
     assert report.geometry_bytes + report.connectivity_bytes == report.file_bytes
+    assert sum(report.section_bytes.values()) == report.file_bytes
+    assert set(report.section_bytes) >= {"connectivity", "labels", "modes", "supports", "coefficients", "residual"}
     assert report.bpv == pytest.approx(8 * report.file_bytes / mesh.n_vertices)
     assert 0 < report.combined_error < 0.1
 
@@ -150,25 +201,27 @@ def test_round_trip_through_a_file_and_the_original_frame(tmp_path):
     decoded = decompress(path, jobs=2)
     np.testing.assert_allclose(decoded.vertices, result.reconstruction.vertices, atol=1e-9)
     # the decoded mesh is in the input's frame (errors are measured in the unit-area frame)
-    assert geometric_error(mesh.vertices, decoded.vertices) < 0.1 * 7.0
+    assert geometric_error(mesh.vertices, _in_input_order(result, decoded.vertices)) < 0.1 * 7.0
 
 
 def test_a_patch_too_small_for_its_budget_stores_its_coordinates():
     mesh = _triangle_plus(shapes.icosphere(2))
     result = compress(mesh, 0.2, patch_size=1000)
-    assert result.report.raw_patches == 1
+    assert result.report.raw_patches == 1 and result.report.modes["residual"] >= 1
     assert "budget below one atom" in result.report.raw_reasons[0]
-    decoded = decompress(result.to_bytes())
-    np.testing.assert_allclose(decoded.vertices[-3:], mesh.vertices[-3:], atol=1e-3)
+    decoded = _in_input_order(result, decompress(result.to_bytes()).vertices)
+    # its coordinates are predicted from each other and their residual coded on a grid the
+    # rate–distortion choice may coarsen (3 vertices cost little distortion)
+    np.testing.assert_allclose(decoded[-3:], mesh.vertices[-3:], atol=1e-2)
 
 
 def test_karni_gotsman_at_full_ratio_reproduces_the_mesh():
     mesh = shapes.bumpy_sphere(2)
     result = compress(mesh, 1.0, pipeline=KARNI_GOTSMAN, patch_size=100, bits=24, hausdorff=False)
-    assert result.report.raw_patches == 0 and result.smoothing == 0.0
+    assert result.smoothing == 0.0
     assert geometric_error(result.unit_original, result.unit_reconstruction) < 1e-6
     decoded = decompress(result.to_bytes())
-    np.testing.assert_allclose(decoded.vertices, mesh.vertices, atol=1e-6)
+    np.testing.assert_allclose(_in_input_order(result, decoded.vertices), mesh.vertices, atol=1e-6)
 
 
 @pytest.mark.parametrize("label", list(METHOD_PIPELINES))
@@ -194,10 +247,10 @@ def test_the_smoothing_filter_is_chosen_by_the_encoder_and_applied_by_the_decode
     auto = compress(mesh, 0.1, patch_size=250, hausdorff=False)
     assert auto.report.combined_error <= plain.report.combined_error
     fixed = compress(mesh, 0.1, patch_size=250, smoothing=0.3, hausdorff=False)
-    np.testing.assert_allclose(fixed.unit_reconstruction, smooth(plain.unit_reconstruction, mesh.faces, 0.3),
+    np.testing.assert_allclose(fixed.unit_reconstruction, smooth(plain.unit_reconstruction, plain.faces, 0.3),
                                atol=1e-12)
     np.testing.assert_allclose(decompress(fixed.to_bytes()).vertices, fixed.reconstruction.vertices, atol=1e-9)
-    assert combined_error(plain.unit_original, fixed.unit_reconstruction, mesh.faces) == pytest.approx(
+    assert combined_error(plain.unit_original, fixed.unit_reconstruction, plain.faces) == pytest.approx(
         fixed.report.combined_error)
 
 
@@ -224,7 +277,7 @@ def test_the_file_fingerprints_the_reconstruction_in_every_pipeline():
     for pipeline in METHOD_PIPELINES.values():
         result = compress(mesh, 0.3, pipeline=pipeline, patch_size=60, hausdorff=False)
         decoded = codec.decode(result.to_bytes())
-        assert decoded.version == (1, 1) and decoded.fingerprint.sketch.shape == (result.report.n_patches, 3)
+        assert decoded.version == (2, 0) and decoded.fingerprint.sketch.shape == (result.report.n_patches, 3)
         decoded.verify(result.reconstruction.vertices)  # the encoder's own reconstruction passes
         np.testing.assert_allclose(decompress(result.to_bytes(), jobs=2).vertices, result.reconstruction.vertices,
                                    atol=1e-9)

@@ -23,6 +23,7 @@ from specframe import Mesh
 from specframe.mesh import generators as shapes
 from specframe.errors import CodecError, ParameterError
 from specframe_compression.format import connectivity, entropy, varint
+from specframe_compression.format.container import HEADER_ZDICT
 from specframe_compression.format import (
     END_MARKER, FORMAT_VERSION, MAGIC, CodecFileNotFoundError, Container, container_bytes, decode_faces,
     decode_ints, dequantize, encode_faces, encode_ints, ints_entropy_bits, quantize, read_container,
@@ -62,10 +63,15 @@ def test_container_round_trip_bytes_and_path(tmp_path):
         c.size = 3  # frozen
 
 
+def _deflate(data: bytes) -> bytes:
+    c = zlib.compressobj(9, zlib.DEFLATED, -15, 9, zlib.Z_DEFAULT_STRATEGY, HEADER_ZDICT)
+    return c.compress(data) + c.flush()
+
+
 def test_container_layout_is_as_documented():
-    data = container_bytes({"a": 1}, {"ABCD": b"hello"})
-    head = b'{"a": 1}'
-    expected = (MAGIC + struct.pack("<HHI", 1, 1, len(head)) + head + struct.pack("<II", zlib.crc32(head), 1)
+    data = container_bytes({"a": 1, "b": [2]}, {"ABCD": b"hello"})
+    head = _deflate(b'{"a":1,"b":[2]}')
+    expected = (MAGIC + struct.pack("<HHI", 2, 0, len(head)) + head + struct.pack("<II", zlib.crc32(head), 1)
                 + b"ABCD" + struct.pack("<QI", 5, zlib.crc32(b"hello")) + b"hello" + b"SFC-END\0")
     assert data == expected
 
@@ -123,20 +129,22 @@ def _patch_version(data: bytes, major: int, minor: int) -> bytes:
 
 
 def test_newer_minor_is_read_and_keeps_unknown_sections():
-    data = _patch_version(container_bytes({"future": [1]}, {"COEF": b"1", "ZZZZ": b"unknown"}), 1, 7)
+    data = _patch_version(container_bytes({"future": [1]}, {"COEF": b"1", "ZZZZ": b"unknown"}), 2, 7)
     c = read_container(data)
-    assert c.version == (1, 7) and c.sections["ZZZZ"] == b"unknown"
+    assert c.version == (2, 7) and c.sections["ZZZZ"] == b"unknown"
 
 
 def test_newer_major_is_refused():
-    data = _patch_version(container_bytes({}, {}), 2, 0)
-    with pytest.raises(CodecError, match=r"newer specframe \(format 2\.0; this version reads 1\.x\): upgrade"):
+    data = _patch_version(container_bytes({}, {}), 3, 0)
+    with pytest.raises(CodecError, match=r"newer specframe \(format 3\.0; this version reads 2\.x\): upgrade"):
         read_container(data)
 
 
 def test_older_major_is_refused():
     with pytest.raises(CodecError, match=r"old format 0\.3"):
         read_container(_patch_version(container_bytes({}, {}), 0, 3))
+    with pytest.raises(CodecError, match=r"old format 1\.1, which this version \(format 2\.x\) no longer reads"):
+        read_container(_patch_version(container_bytes({}, {}), 1, 1))
 
 
 def test_wrong_magic(tmp_path):
@@ -273,7 +281,8 @@ def test_trailing_bytes_and_missing_end_marker():
 
 
 def _raw_container(header: bytes, sections: list[tuple[bytes, bytes]]) -> bytes:
-    out = MAGIC + struct.pack("<HHI", 1, 0, len(header)) + header + struct.pack("<II", zlib.crc32(header),
+    header = _deflate(header)
+    out = MAGIC + struct.pack("<HHI", 2, 0, len(header)) + header + struct.pack("<II", zlib.crc32(header),
                                                                                 len(sections))
     for tag, payload in sections:
         out += tag + struct.pack("<QI", len(payload), zlib.crc32(payload)) + payload
@@ -295,16 +304,23 @@ def test_duplicate_and_bad_tags_and_bad_json():
         read_container(_raw_container(b"[1, 2]", []))
     with pytest.raises(CodecError, match="not valid JSON"):
         read_container(_raw_container(b"[" * 100000 + b"]" * 100000, []))
+    plain = _raw_container(b"{}", [])
+    bad = plain[:12] + struct.pack("<I", 2) + b"{}" + struct.pack("<II", zlib.crc32(b"{}"), 0) + END_MARKER
+    with pytest.raises(CodecError, match="does not inflate|not one DEFLATE stream"):
+        read_container(bad)
+    with pytest.raises(CodecError, match="at most 1048576 bytes"):  # a deflate bomb is refused
+        read_container(_raw_container(b" " * (1 << 21) + b"{}", []))
 
 
 def test_huge_bogus_lengths_are_refused_without_allocating():
     data = bytearray(_raw_container(b"{}", [(b"COEF", b"abc")]))
-    pos = 16 + 2 + 8
+    h = len(_deflate(b"{}"))
+    pos = 16 + h + 8
     data[pos + 4:pos + 12] = struct.pack("<Q", 2**63)
     with pytest.raises(CodecError, match="truncated"):
         read_container(bytes(data))
     data = bytearray(_raw_container(b"{}", []))
-    data[16 + 2 + 4:16 + 2 + 8] = struct.pack("<I", 2**32 - 1)  # section count
+    data[16 + h + 4:16 + h + 8] = struct.pack("<I", 2**32 - 1)  # section count
     with pytest.raises(CodecError, match="truncated"):
         read_container(bytes(data))
     data = bytearray(_raw_container(b"{}", []))
@@ -597,7 +613,7 @@ def test_fuzz_container(data):
     # only what no checksum covers may change (tags, the minor version); never payloads or header
     assert c.header == original.header
     assert list(c.sections.values()) == list(original.sections.values())
-    assert c.version[0] == 1 and c.size == len(data)
+    assert c.version[0] == 2 and c.size == len(data)
 
 
 def test_fuzz_samples_cover_every_method():

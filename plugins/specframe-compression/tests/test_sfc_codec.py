@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -47,7 +48,8 @@ def test_without_canonical_bases_the_scrambled_decoder_would_be_wrong(monkeypatc
     # the reconstruction fingerprint says so instead of returning another mesh
     mesh = shapes.cube(2)
     monkeypatch.setattr(eigen, "canonical_eigenbasis", lambda basis, **kw: basis)
-    result = compress(mesh, 0.3, dictionary="mhb", solver="smp", patch_size=mesh.n_vertices, hausdorff=False)
+    result = compress(mesh, 0.3, dictionary="mhb", solver="smp", patch_size=mesh.n_vertices, hausdorff=False,
+                      rate_distortion=False)  # (a flat cube is cheapest predicted from neighbours: no atoms)
     monkeypatch.setattr(eigen, "compute_eigenbasis", _scrambling_solver(eigen.compute_eigenbasis))
     with pytest.raises(CodecError, match="does not match the encoder's reconstruction"):
         decompress(result.to_bytes())
@@ -58,7 +60,11 @@ def test_without_canonical_bases_the_scrambled_decoder_would_be_wrong(monkeypatc
 
 @pytest.fixture(scope="module")
 def small_file() -> bytes:
-    return compress(shapes.icosphere(1), 0.4, patch_size=20, hausdorff=False).to_bytes()
+    # the published pipeline (somp, 4 scales) as published (atoms in every patch: a 14-vertex patch
+    # is otherwise cheapest predicted from neighbours), whose parameters the forgeries below change;
+    # the rate–distortion modes are forged in test_codec_fuzz
+    return compress(shapes.icosphere(1), 0.4, dictionary="sgw_mhb", solver="somp", patch_size=20,
+                    hausdorff=False, rate_distortion=False).to_bytes()
 
 
 def test_the_header_says_what_wrote_the_file(small_file):
@@ -66,6 +72,7 @@ def test_the_header_says_what_wrote_the_file(small_file):
     assert header["format"] == codec.FORMAT_NAME
     assert header["pipeline"]["dictionary"] == "sgw_mhb" and header["pipeline"]["solver"] == "somp"
     assert header["pipeline"]["dictionary_params"] == {"fraction": 1.0}
+    assert header["vertex_order"] in ("traversal", "input") and header["residual_step"] > 0
     assert "specframe" in header["versions"] and "dictionary:sgw_mhb" in header["versions"]
 
 
@@ -83,7 +90,7 @@ def test_missing_file(tmp_path):
 
 def test_newer_version(small_file):
     data = bytearray(small_file)
-    data[8:10] = struct.pack("<H", 2)
+    data[8:10] = struct.pack("<H", 3)
     with pytest.raises(CodecError, match="newer"):
         decompress(bytes(data))
 
@@ -233,22 +240,25 @@ def test_the_signs_are_fixed_integers():
     assert abs(fingerprint.vertex_signs(100000).mean()) < 0.01
 
 
-def test_a_file_of_format_1_0_without_fingerprint_still_decodes(small_file):
-    old = _forge(small_file, drop=("RCHK",), version=(1, 0))
-    assert codec.decode(old).fingerprint is None
-    np.testing.assert_allclose(decompress(old).vertices, decompress(small_file).vertices, atol=1e-12)
-    with pytest.raises(CodecError, match="'RCHK' .* is missing"):
-        decompress(_forge(small_file, drop=("RCHK",)))
+def test_a_file_of_the_previous_format_is_refused_with_its_version():
+    # written by specframe-compression 0.1.0 (format 1.1: in-order connectivity, atoms/raw modes)
+    old = Path(__file__).parent / "data" / "icosphere1-format-1.1.sfc"
+    with pytest.raises(CodecError, match=r"old format 1\.1, which this version \(format 2\.x\) no longer reads: "
+                                         r"decompress it with the specframe that wrote it and compress it again"):
+        decompress(old)
+    with pytest.raises(CodecError, match="'RCHK' is missing"):
+        decompress(_forge(small_file_bytes(), drop=("RCHK",)))
 
 
 @pytest.mark.parametrize("change, words", [
-    ({"n_vertices": 43}, "connectivity has 42 vertices and 80 faces but the header says 43"),
-    ({"n_vertices": 2**62}, "connectivity has 42 vertices"),
+    ({"n_vertices": 43}, "connectivity has 42 vertices and 80 faces but the header says 43|'LABL' holds 42 patch "
+                         "labels for the header's 43 vertices"),
+    ({"n_vertices": 2**62}, "connectivity has 42 vertices|'LABL' holds 42 patch labels"),
     ({"n_vertices": -1}, "n_vertices = -1 is outside"),
     ({"n_vertices": "42"}, "no valid 'n_vertices'"),
     ({"n_faces": 10**9}, "but the header says 42 and 1000000000"),
     ({"n_patches": 43}, "n_patches = 43 is outside 1..42"),
-    ({"n_patches": 4}, "'MODE' has 6 entries, expected 8"),
+    ({"n_patches": 4}, "'MODE' has 15 entries, expected 20"),
     ({"patch_size": 10}, "a patch of 1[0-9] vertices, but the header's patch size is 10"),
     ({"prefix_support": True}, "prefix_support=True but the installed solver 'somp' says False"),
     ({"bits": 64}, "bits must be an integer in 4..30"),
@@ -278,23 +288,29 @@ def test_patches_above_the_decoder_limit_are_refused(small_file, monkeypatch):
 
 
 def test_atom_counts_and_indices_are_checked_against_the_dictionary_size(small_file):
+    from specframe_compression.format import supports
+
     container = read_container(small_file)
-    modes = entropy.decode_ints(container.sections["MODE"])
-    gaps = entropy.decode_ints(container.sections["SUPP"])
-    labels = codec.decode(small_file).labels
-    n0 = int(np.sum(labels == 0))
-    m0 = 5 * n0 + n0  # sgw_mhb: (4 scales + scaling) n + the whole eigenbasis
-    bad = gaps.copy()
-    bad[0] = m0  # the first atom of patch 0 just outside its dictionary
-    with pytest.raises(CodecError, match=rf"patch 0: atom index {m0 + int(np.sum(gaps[1:modes[3]] + 1))} is outside "
-                                         rf"its dictionary of {m0} atoms"):
-        decompress(_forge(small_file, sections={"SUPP": entropy.encode_ints(bad)}))
+    decoded = codec.decode(small_file)
+    table = entropy.decode_ints(container.sections["MODE"]).reshape(5, -1)
+    atom = [c for c in decoded.codes if c.base == "atoms" and c.support.size]
+    assert atom, "the fixture has atom patches"
+    sizes = [int(np.sum(decoded.labels == c.index)) for c in atom]
+    ms = [c.m for c in atom]
+    m0 = 5 * sizes[0] + sizes[0]  # sgw_mhb: (4 scales + scaling) n + the whole eigenbasis
+    assert ms[0] == m0
+    # the last atom of the first atom patch moved just outside its dictionary (its last context)
+    bad = [c.support.copy() for c in atom]
+    bad[0][-1] = m0
+    with pytest.raises(CodecError, match=rf"atom index {m0} is outside its context"):
+        decompress(_forge(small_file, sections={"SUPP": supports.encode_supports(bad, sizes, ms)}))
     # a patch claiming more atoms than it has vertices: refused before any section is decoded further
-    more = modes.copy()
-    more[3] = n0 + 1
-    with pytest.raises(CodecError, match=rf"patch 0 stores {n0 + 1} atoms, but a patch of {n0} vertices is coded with "
-                                         rf"at most {n0}"):
-        decompress(_forge(small_file, sections={"MODE": entropy.encode_ints(more)}))
+    p = atom[0].index
+    more = table.copy()
+    more[1, p] = sizes[0] + 1
+    with pytest.raises(CodecError, match=rf"patch {p} stores {sizes[0] + 1} atoms, but a patch of {sizes[0]} vertices "
+                                         rf"is coded with at most {sizes[0]}"):
+        decompress(_forge(small_file, sections={"MODE": entropy.encode_ints(more.reshape(-1))}))
 
 
 def test_a_patch_with_no_atom_builds_no_dictionary(monkeypatch):
@@ -308,7 +324,7 @@ def test_a_patch_with_no_atom_builds_no_dictionary(monkeypatch):
         def make_dictionary(self):
             raise AssertionError("built")
 
-    np.testing.assert_array_equal(decode_patch(patch, Exploding(), code, 0.1), np.zeros((4, 3)))
+    np.testing.assert_array_equal(decode_patch(patch, Exploding(), code, 0.1, 0.1), np.zeros((4, 3)))
 
 
 # --- hostile paths -----------------------------------------------------------------------------------
@@ -359,3 +375,7 @@ def test_the_header_names_the_plugin_versions(small_file):
     versions = codec.read_header(small_file)["versions"]
     assert versions["dictionary:sgw_mhb"].startswith("specframe-spectral ")
     assert versions["solver:somp"].startswith("specframe-pursuit ")
+
+
+def small_file_bytes() -> bytes:
+    return compress(shapes.icosphere(1), 0.4, patch_size=20, hausdorff=False).to_bytes()

@@ -7,18 +7,27 @@ versions of specframe and of the plugins that wrote it. Sections (all integer st
 by :func:`~specframe_compression.format.entropy.encode_ints` unless said):
 
 ======  ===================================================================================
-CONN    the faces, lossless and in order (:func:`~specframe_compression.format.connectivity.encode_faces`)
+CONN    the faces (:mod:`specframe_compression.format.faces`): in traversal order with the vertices
+        renumbered (header ``vertex_order = "traversal"``, the default) or exactly in the input's
+        order (``"input"``, ``--keep-order``)
 LABL    the patch of every vertex, predicted from its smallest-index lower neighbour: symbol 0 =
         "same patch as the prediction", ``p + 1`` otherwise (:mod:`specframe_compression.format.labels`)
-MODE    per patch: 0 = atoms, 1 = raw coordinates; then per patch the number of stored rows
-SUPP    per atom patch, its ascending atom indices as gaps (first index, then differences − 1);
-        empty for prefix-support solvers (Karni–Gotsman: the support is ``0 … k−1``)
+MODE    per patch, five integers (all bases, then all counts, …): base (0 = atoms, 1 = none), the
+        number of atoms, the coefficient grid shift ``s`` (step ``Δ·2^s``), the residual grid shift
+        plus one (0 = no residual; step ``Δ_r·2^j``) and the residual's predictor
+SUPP    the atom patches' ascending supports, as per-context sorted gaps
+        (:mod:`specframe_compression.format.supports`); empty for prefix-support solvers
 COEF    the quantized coefficients of all atom patches: x of every row, then y, then z
-RAWC    the quantized unit-area coordinates of the raw patches, in the same planar order
-RCHK    (format 1.1) the encoder's fingerprint of its reconstruction, not entropy coded:
+RESI    the residual symbols of the patches that have one (prediction of the quantized remainder
+        from earlier vertices, :mod:`specframe_compression.format.prediction`), x then y then z
+RCHK    the encoder's fingerprint of its reconstruction, not entropy coded:
         ``u8 version (1) | u32 n_patches | 3 × f64 origin o | f64 diagonal D |
         n_patches × 3 × f32 sketch`` (little-endian): :mod:`specframe_compression.format.fingerprint`
 ======  ===================================================================================
+
+Format 2.0 (this one) replaced the mode table, the support coding and the raw-coordinate section
+(``RAWC``) of 1.x and added the traversal order; a 1.x file is refused by the container with a
+message naming its version (:func:`~specframe_compression.format.container.read_container`).
 
 The decoder rebuilds each patch mesh from CONN + LABL (:mod:`specframe_compression.patches`), each
 dictionary from the patch's connectivity with canonical eigenbases, and returns
@@ -49,11 +58,12 @@ import numpy as np
 from specframe.errors import CodecError, ParameterError, SpecframeError
 from specframe.spectral.eigen import CANONICAL_RTOL
 from specframe_compression.budget import check_ratio
-from specframe_compression.format.connectivity import decode_faces, encode_faces, faces_counts
+from specframe_compression.format.faces import VERTEX_ORDERS, connectivity_counts, decode_connectivity
 from specframe_compression.format.container import container_bytes, read_container
 from specframe_compression.format.entropy import decode_ints, encode_ints, ints_count
 from specframe_compression.format.fingerprint import Fingerprint
 from specframe_compression.format.labels import decode_labels, encode_labels
+from specframe_compression.format.supports import decode_supports, encode_supports, supports_count
 from specframe_compression.format.quantize import check_bits
 from specframe_compression.model import Frame, PatchCode
 from specframe_compression.patches import MAX_PATCH_SIZE
@@ -62,8 +72,11 @@ from specframe_compression.pipeline import Pipeline
 #: ``header["format"]`` of every file.
 FORMAT_NAME = "specframe.compressed-mesh"
 
-_MODES = {"atoms": 0, "raw": 1}
-_SECTIONS = ("CONN", "LABL", "MODE", "SUPP", "COEF", "RAWC")
+_BASES = {"atoms": 0, "none": 1}
+_SECTIONS = ("CONN", "LABL", "MODE", "SUPP", "COEF", "RESI", "RCHK")
+#: Bytes of the file by part (the report's ``section_bytes``): section tags of each part.
+PARTS = {"connectivity": ("CONN",), "labels": ("LABL",), "modes": ("MODE",), "supports": ("SUPP",),
+         "coefficients": ("COEF",), "residual": ("RESI",), "fingerprint": ("RCHK",)}
 _FIX = ("the file is corrupt or was produced by an incompatible plugin version — compress the mesh again "
         "or decompress it with the specframe and plugins that wrote it")
 
@@ -84,9 +97,9 @@ def _versions(pipeline: Pipeline) -> dict[str, str]:
 def encode(result) -> bytes:
     """The file's bytes for a compression result (a :class:`~specframe_compression.model.CompressedMesh`
     whose ``data`` is not yet set)."""
-    mesh = result.mesh
     pipeline = result.pipeline
     prefix = pipeline.prefix_support()
+    conn = result.connectivity
     header = {
         "format": FORMAT_NAME,
         "versions": _versions(pipeline),
@@ -96,50 +109,60 @@ def encode(result) -> bytes:
         "ratio": result.ratio,
         "bits": result.bits,
         "step": result.step,
+        "residual_step": result.res_step,
         "smoothing": result.smoothing,
         "patch_size": result.patch_size,
-        "n_vertices": mesh.n_vertices,
-        "n_faces": mesh.n_faces,
+        "n_vertices": int(conn.order.size),
+        "n_faces": int(conn.faces.shape[0]),
         "n_patches": len(result.codes),
+        "vertex_order": conn.vertex_order,
+        "connectivity": conn.method,
+        "target": result.target,
         "frame": {"centroid": list(result.frame.centroid), "scale": result.frame.scale},
     }
-    modes = np.array([_MODES[c.mode] for c in result.codes], dtype=np.int64)
-    counts = np.array([c.q.shape[0] for c in result.codes], dtype=np.int64)
-    atom_codes = [c for c in result.codes if c.mode == "atoms"]
-    raw_codes = [c for c in result.codes if c.mode == "raw"]
-    gaps = []
-    if not prefix:
-        for c in atom_codes:
-            if c.support.size:
-                gaps.append(np.concatenate([c.support[:1], np.diff(c.support) - 1]))
+    codes = result.codes
+    table = np.array([[_BASES[c.base] for c in codes], [c.q.shape[0] for c in codes],
+                      [c.coef_shift for c in codes], [c.residual_shift + 1 for c in codes],
+                      [c.predictor for c in codes]], dtype=np.int64)
+    atom_codes = [c for c in codes if c.base == "atoms"]
+    res_codes = [c for c in codes if c.residual_shift >= 0]
+    sizes = np.bincount(result.labels, minlength=len(codes))
     coef = np.concatenate([c.q for c in atom_codes]) if atom_codes else np.zeros((0, 3), dtype=np.int64)
-    raw = np.concatenate([c.q for c in raw_codes]) if raw_codes else np.zeros((0, 3), dtype=np.int64)
+    resi = np.concatenate([c.residual for c in res_codes]) if res_codes else np.zeros((0, 3), dtype=np.int64)
+    supp = b"" if prefix else encode_supports([c.support for c in atom_codes],
+                                               [int(sizes[c.index]) for c in atom_codes], [c.m for c in atom_codes])
     sections = {
-        "CONN": encode_faces(mesh.faces, mesh.n_vertices),
-        "LABL": encode_ints(encode_labels(result.labels, mesh.faces)),
-        "MODE": encode_ints(np.concatenate([modes, counts])),
-        "SUPP": encode_ints(np.concatenate(gaps) if gaps else np.zeros(0, dtype=np.int64)),
+        "CONN": conn.data,
+        "LABL": encode_ints(encode_labels(result.labels, conn.faces)),
+        "MODE": encode_ints(table.reshape(-1)),
+        "SUPP": supp,
         "COEF": encode_ints(coef.T.reshape(-1)),
-        "RAWC": encode_ints(raw.T.reshape(-1)),
+        "RESI": encode_ints(resi.T.reshape(-1)),
         "RCHK": Fingerprint.of(result.frame.inverse(result.unit_reconstruction), np.asarray(result.labels),
-                               len(result.codes)).to_bytes(),
+                               len(codes)).to_bytes(),
     }
     return container_bytes(header, sections)
 
 
 def section_sizes(data: bytes) -> dict[str, int]:
-    """Bytes of the connectivity (CONN) and of everything else (geometry) in a file's bytes."""
+    """Bytes of each part of a file (:data:`PARTS`; ``header`` is the rest: signature, JSON header,
+    section records, end marker), plus ``geometry`` (everything but the connectivity)."""
     container = read_container(data)
-    conn = len(container.sections.get("CONN", b""))
-    return {"connectivity": conn, "geometry": container.size - conn}
+    out = {part: sum(len(container.sections.get(t, b"")) for t in tags) for part, tags in PARTS.items()}
+    out["header"] = container.size - sum(out.values())
+    out["geometry"] = container.size - out["connectivity"]
+    return out
 
 
 @dataclass
 class DecodedFile:
     """A parsed compressed file, before the dictionaries are rebuilt.
 
-    ``where`` names the file in messages; ``fingerprint`` is the encoder's RCHK (None for a file of
-    format 1.0); ``version`` the file's ``(major, minor)``.
+    ``faces (f, 3)`` are in the file's vertex labels: ``vertex_order`` says which — ``"traversal"``
+    (the default: vertices renumbered in the order the connectivity traversal meets them, faces in
+    its order) or ``"input"`` (the input's vertex and face order, ``specframe compress --keep-order``).
+    ``step``/``res_step``: the coefficient and residual grids; ``where`` names the file in messages;
+    ``fingerprint`` is the encoder's RCHK; ``version`` the file's ``(major, minor)``.
     """
 
     header: dict
@@ -153,7 +176,9 @@ class DecodedFile:
     smoothing: float
     where: str = "<bytes>"
     fingerprint: Fingerprint | None = None
-    version: tuple[int, int] = (1, 0)
+    version: tuple[int, int] = (2, 0)
+    vertex_order: str = "traversal"
+    res_step: float = 0.0
 
     def verify(self, vertices: np.ndarray) -> None:
         """Raise a CodecError unless the decoded ``vertices`` (input frame) match the encoder's fingerprint."""
@@ -219,6 +244,13 @@ def _section_count(container, tag: str, where: str) -> int:
     return ints_count(container.sections[tag], where=f"{where} section {tag!r}")
 
 
+def _positive(header: dict, key: str, where: str) -> float:
+    value = float(_need(header, key, (int, float), where))
+    if not (np.isfinite(value) and value > 0):
+        raise CodecError(f"{where}: the header's {key} {value!r} is not a positive number")
+    return value
+
+
 def decode(source) -> DecodedFile:
     """Parse a compressed file (path or bytes): every count and index is checked (module docstring),
     before any dictionary is built; raises :class:`~specframe.errors.CodecError`."""
@@ -230,17 +262,15 @@ def decode(source) -> DecodedFile:
     for tag in _SECTIONS:
         if tag not in container.sections:
             raise CodecError(f"{where}: section {tag!r} is missing; the file is damaged — compress the mesh again")
-    if container.version >= (1, 1) and "RCHK" not in container.sections:
-        raise CodecError(f"{where}: section 'RCHK' (the reconstruction fingerprint of format 1.1) is missing; the "
-                         f"file is damaged — compress the mesh again")
     # the header's scalars
     n = _count(header, "n_vertices", where, 3, 1 << 62)
     n_faces = _count(header, "n_faces", where, 1, 1 << 62)
     n_patches = _count(header, "n_patches", where, 1, n)
     patch_size = _count(header, "patch_size", where, 1, 1 << 62)
-    step = float(_need(header, "step", (int, float), where))
-    if not (np.isfinite(step) and step > 0):
-        raise CodecError(f"{where}: the header's quantization step {step!r} is not a positive number")
+    step, res_step = _positive(header, "step", where), _positive(header, "residual_step", where)
+    order = header.get("vertex_order")
+    if order not in VERTEX_ORDERS:
+        raise CodecError(f"{where}: the header's vertex_order {order!r} is not one of {VERTEX_ORDERS}: {_FIX}")
     try:
         check_ratio(_need(header, "ratio", (int, float), where))
         check_bits(_need(header, "bits", int, where))
@@ -261,35 +291,41 @@ def decode(source) -> DecodedFile:
     if isinstance(smoothing, bool) or not isinstance(smoothing, (int, float)) or not 0.0 <= smoothing <= 1.0:
         raise CodecError(f"{where}: the header's smoothing strength {smoothing!r} is not in [0, 1]")
     # the counts each section says it holds, against the header (nothing decoded yet)
-    nv_conn, nf_conn = faces_counts(container.sections["CONN"], where=f"{where} section 'CONN'")
-    if nv_conn != n or nf_conn != n_faces:
-        raise CodecError(f"{where}: the connectivity has {nv_conn} vertices and {nf_conn} faces but the header says "
-                         f"{n} and {n_faces}")
+    counted = connectivity_counts(container.sections["CONN"], order, where=f"{where} section 'CONN'")
+    if counted is not None and counted != (n, n_faces):
+        raise CodecError(f"{where}: the connectivity has {counted[0]} vertices and {counted[1]} faces but the "
+                         f"header says {n} and {n_faces}")
     if _section_count(container, "LABL", where) != n:
         raise CodecError(f"{where}: section 'LABL' holds {_section_count(container, 'LABL', where)} patch labels "
                          f"for the header's {n} vertices")
-    if _section_count(container, "MODE", where) != 2 * n_patches:
+    if _section_count(container, "MODE", where) != 5 * n_patches:
         raise CodecError(f"{where}: section 'MODE' has {_section_count(container, 'MODE', where)} entries, expected "
-                         f"{2 * n_patches}")
-    n_coef, n_raw, n_supp = (_section_count(container, t, where) for t in ("COEF", "RAWC", "SUPP"))
-    if n_coef % 3 or n_raw % 3 or n_raw > 3 * n or n_supp > n_coef // 3:
-        raise CodecError(f"{where}: the coefficient, support and raw sections do not add up to the patch counts")
-    fingerprint = None
-    if "RCHK" in container.sections:
-        fingerprint = Fingerprint.from_bytes(container.sections["RCHK"], n_patches, where)
+                         f"{5 * n_patches}")
+    n_coef, n_res = _section_count(container, "COEF", where), _section_count(container, "RESI", where)
+    if n_coef % 3 or n_res % 3 or n_res > 3 * n:
+        raise CodecError(f"{where}: the coefficient and residual sections do not add up to the patch counts")
+    fingerprint = Fingerprint.from_bytes(container.sections["RCHK"], n_patches, where)
     # the pipeline, validated by its plugins (no dictionary is built)
     pipeline = _pipeline_of(header, where)
     prefix = pipeline.prefix_support()
     dictionary = pipeline.make_dictionary()
-    # the small sections: modes and counts, labels, then the connectivity
-    mode_counts = decode_ints(container.sections["MODE"], where=f"{where} section 'MODE'")
-    modes, counts = mode_counts[:n_patches], mode_counts[n_patches:]
-    if np.any((modes != 0) & (modes != 1)) or np.any(counts < 0) or np.any(counts > n):
+    if not prefix and supports_count(container.sections["SUPP"], where=f"{where} section 'SUPP'") > n_coef // 3:
+        raise CodecError(f"{where}: the support section holds more indices than there are coefficients")
+    # the small sections: modes, labels, then the connectivity
+    table = decode_ints(container.sections["MODE"], where=f"{where} section 'MODE'").reshape(5, n_patches)
+    bases, counts, cshift, rshift, preds = table
+    if np.any((bases != 0) & (bases != 1)) or np.any(counts < 0) or np.any(counts > n) \
+            or np.any((cshift < 0) | (cshift > 40)) or np.any((rshift < 0) | (rshift > 41)) \
+            or np.any((preds != 0) & (preds != 1)) or np.any((bases == 1) & (counts != 0)) \
+            or np.any((bases == 1) & (rshift == 0)):
         raise CodecError(f"{where}: section 'MODE' is inconsistent with the patches")
     symbols = decode_ints(container.sections["LABL"], where=f"{where} section 'LABL'")
     if symbols.min(initial=0) < 0 or symbols.max(initial=0) > n_patches:
         raise CodecError(f"{where}: the patch labels do not match {n} vertices and {n_patches} patches")
-    faces, _ = decode_faces(container.sections["CONN"], where=f"{where} section 'CONN'")
+    faces, n_conn = decode_connectivity(container.sections["CONN"], order, where=f"{where} section 'CONN'")
+    if n_conn != n or faces.shape[0] != n_faces:
+        raise CodecError(f"{where}: the connectivity has {n_conn} vertices and {faces.shape[0]} faces but the "
+                         f"header says {n} and {n_faces}")
     labels = decode_labels(symbols, faces, n)
     if labels.max() != n_patches - 1 or np.unique(labels).size != n_patches:
         raise CodecError(f"{where}: the patch labels do not number {n_patches} patches")
@@ -301,47 +337,47 @@ def decode(source) -> DecodedFile:
     face_labels = labels[faces]
     inside = (face_labels[:, 0] == face_labels[:, 1]) & (face_labels[:, 1] == face_labels[:, 2])
     patch_faces = np.bincount(face_labels[inside, 0], minlength=n_patches)
-    atom = modes == 0
-    if np.any((modes == 1) & (counts != sizes)) or np.any(atom & (patch_faces == 0)):
+    atom = bases == 0
+    if np.any(atom & (counts > 0) & (patch_faces == 0)):
         raise CodecError(f"{where}: section 'MODE' is inconsistent with the patches")
     # atoms per patch: at most the patch's size and its dictionary's (asked without building it)
-    sizes_of_atoms = {int(k) for k in np.unique(sizes[atom])}
-    m_of = {k: pipeline.n_atoms(dictionary, k) for k in sizes_of_atoms}
-    limit = np.array([min(int(sizes[p]), m_of[int(sizes[p])] if m_of[int(sizes[p])] is not None else int(sizes[p]))
-                      if atom[p] else int(sizes[p]) for p in range(n_patches)], dtype=np.int64)
-    over = np.flatnonzero(atom & (counts > limit))
+    m_of = {int(k): pipeline.n_atoms(dictionary, int(k)) for k in np.unique(sizes[atom])}
+    limit = np.array([min(int(sizes[p]), m_of[int(sizes[p])] or int(sizes[p])) if atom[p] else 0
+                      for p in range(n_patches)], dtype=np.int64)
+    over = np.flatnonzero(counts > limit)
     if over.size:
         p = int(over[0])
         raise CodecError(f"{where}: patch {p} stores {int(counts[p])} atoms, but a patch of {int(sizes[p])} vertices "
                          f"is coded with at most {int(limit[p])} (its size and its dictionary's): {_FIX}")
-    atom_rows = int(counts[atom].sum())
-    raw_rows = int(counts[~atom].sum())
-    if n_coef != 3 * atom_rows or n_raw != 3 * raw_rows or n_supp != (0 if prefix else atom_rows):
-        raise CodecError(f"{where}: the coefficient, support and raw sections do not add up to the patch counts")
-    gaps = decode_ints(container.sections["SUPP"], where=f"{where} section 'SUPP'")
-    coef = decode_ints(container.sections["COEF"], where=f"{where} section 'COEF'")
-    raw = decode_ints(container.sections["RAWC"], where=f"{where} section 'RAWC'")
-    if np.any(gaps < 0) or np.any(gaps >= 1 << 40):  # no dictionary is that large; no cumsum overflows
-        raise CodecError(f"{where}: the coefficient, support and raw sections do not add up to the patch counts")
-    coef = coef.reshape(3, atom_rows).T
-    raw = raw.reshape(3, raw_rows).T
+    atom_rows = int(counts.sum())
+    res_rows = int(sizes[rshift > 0].sum())
+    if n_coef != 3 * atom_rows or n_res != 3 * res_rows:
+        raise CodecError(f"{where}: the coefficient and residual sections do not add up to the patch counts")
+    atom_ids = np.flatnonzero(atom)
+    ms = [m_of[int(sizes[p])] or int(sizes[p]) for p in atom_ids]
+    supports = None
+    if not prefix:
+        supports = decode_supports(container.sections["SUPP"], [int(sizes[p]) for p in atom_ids], ms,
+                                   [int(counts[p]) for p in atom_ids], where=f"{where} section 'SUPP'")
+    coef = decode_ints(container.sections["COEF"], where=f"{where} section 'COEF'").reshape(3, atom_rows).T
+    resi = decode_ints(container.sections["RESI"], where=f"{where} section 'RESI'").reshape(3, res_rows).T
     codes = []
     a = r = 0
+    support_of = dict(zip(atom_ids.tolist(), supports)) if supports is not None else {}
     for p in range(n_patches):
         k = int(counts[p])
-        if modes[p] == 1:
-            codes.append(PatchCode(p, "raw", np.zeros(0, dtype=np.int64), raw[r:r + k]))
-            r += k
-            continue
-        support = np.arange(k, dtype=np.int64) if prefix else np.cumsum(gaps[a:a + k] + 1) - 1
-        m = m_of[int(sizes[p])]
-        if m is not None and k and int(support[-1]) >= m:
-            raise CodecError(f"{where}: patch {p}: atom index {int(support[-1])} is outside its dictionary of {m} "
-                             f"atoms ({pipeline.label} on {int(sizes[p])} vertices): {_FIX}")
-        codes.append(PatchCode(p, "atoms", support, coef[a:a + k], m=m or 0))
+        support = np.zeros(0, dtype=np.int64) if not atom[p] else \
+            (np.arange(k, dtype=np.int64) if prefix else support_of[p])
+        residual = None
+        if rshift[p] > 0:
+            residual = resi[r:r + int(sizes[p])]
+            r += int(sizes[p])
+        codes.append(PatchCode(p, "atoms" if atom[p] else "none", support, coef[a:a + k],
+                               m=(m_of[int(sizes[p])] or 0) if atom[p] else 0, coef_shift=int(cshift[p]),
+                               residual_shift=int(rshift[p]) - 1, predictor=int(preds[p]), residual=residual))
         a += k
     return DecodedFile(header, pipeline, faces, n, labels, codes, step, frame, float(smoothing), where=where,
-                       fingerprint=fingerprint, version=container.version)
+                       fingerprint=fingerprint, version=container.version, vertex_order=order, res_step=res_step)
 
 
 def read_header(source) -> dict:

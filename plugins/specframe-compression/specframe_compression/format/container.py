@@ -16,8 +16,11 @@ magic                    8           :data:`MAGIC` ``89 'S' 'F' 'C' 0D 0A 1A 0A`
                                      file mangled by a text-mode transfer no longer matches)
 major version            u16         :data:`FORMAT_VERSION` [0]
 minor version            u16         :data:`FORMAT_VERSION` [1]
-header length *h*        u32         bytes of the header JSON
-header                   *h*         UTF-8 JSON object, ``json.dumps(sort_keys=True)``, no NaN/inf
+header length *h*        u32         bytes of the header
+header                   *h*         raw DEFLATE (``wbits=-15``, level 9, preset dictionary
+                                     :data:`HEADER_ZDICT`) of the UTF-8 JSON object, ``json.dumps(sort_keys=True,
+                                     separators=(",", ":"))``, no NaN/inf; at most
+                                     :data:`MAX_HEADER_JSON` bytes once inflated
 header CRC32             u32         of the *h* header bytes
 section count *n*        u32
 *n* times:
@@ -35,8 +38,11 @@ minor (sections it does not know are kept in :attr:`Container.sections` for the 
 and refuses other majors with a message saying which specframe to use. The checksums cover the
 header and the payloads; a damaged length or count shows up as a truncation, a bad tag, a CRC
 mismatch or a missing end marker. Versions: 1.0, the first; 1.1 adds the compressed-mesh section
-``RCHK`` (the encoder's fingerprint of its reconstruction, :mod:`specframe_compression.format.fingerprint`), which a
-1.1 file must have and a 1.0 file has not.
+``RCHK`` (the encoder's fingerprint of its reconstruction, :mod:`specframe_compression.format.fingerprint`);
+2.0 deflates the header (a plain JSON header of about 800 bytes was 2 bits per vertex of a
+3 000-vertex mesh) and changes the compressed-mesh sections (traversal order, rate–distortion
+modes, :mod:`specframe_compression.format.codec`). Files of 1.x are refused with a message naming
+their version.
 
 Reading a path goes through :mod:`specframe._util.files`: a directory, a device (``/dev/zero``), a FIFO,
 a socket, a symlink loop or a file larger than ``SPECFRAME_MAX_INPUT_BYTES`` (default 2 GiB) is
@@ -59,7 +65,24 @@ from specframe_compression.format.errors import CodecFileNotFoundError, CodecPar
 #: The first 8 bytes of every ``.sfc`` file (PNG-style: high bit, CR LF, Ctrl-Z, LF).
 MAGIC = b"\x89SFC\r\n\x1a\n"
 #: ``(major, minor)`` written by this version; files of the same major are read.
-FORMAT_VERSION = (1, 1)
+FORMAT_VERSION = (2, 0)
+#: The largest header JSON a reader inflates (bytes).
+MAX_HEADER_JSON = 1 << 20
+#: The preset DEFLATE dictionary of the header (format 2.0; changing it changes the format): the
+#: strings a compressed-mesh header repeats, so that a header of ~750 characters takes ~200 bytes.
+HEADER_ZDICT = (
+    b'"dictionary:mhb":"specframe-spectral 0.1.0","dictionary:sgw":"specframe-spectral 0.1.0",'
+    b'"solver:smp":"specframe-pursuit 0.1.0","solver:somp":"specframe-pursuit 0.1.0","solver:truncation":'
+    b'"specframe-pursuit 0.1.0","dictionary":"mhb","dictionary":"sgw","solver":"somp","solver":"smp",'
+    b'"solver":"truncation","target":"bpv=","target":"max_error=","vertex_order":"input","connectivity":"in-order",'
+    b'{"bits":12,"canonical_rtol":1e-06,"connectivity":"edgebreaker","format":"specframe.compressed-mesh",'
+    b'"frame":{"centroid":[0.0,0.0,0.0],"scale":0.0},"n_faces":0,"n_patches":0,"n_vertices":0,"patch_size":1000,'
+    b'"pipeline":{"dictionary":"sgw_mhb","dictionary_params":{"fraction":1.0,"lower":1.0,"n_scales":6},'
+    b'"solver":"sormp","solver_params":{"correlation_dtype":"float32"}},"prefix_support":false,"ratio":0.2,'
+    b'"residual_step":0.000,"smoothing":0.0,"step":0.000,"target":"ratio=0.2","versions":{"dictionary:sgw_mhb":'
+    b'"specframe-spectral 0.1.0","solver:sormp":"specframe-pursuit 0.1.0","specframe":"0.1.0"},'
+    b'"vertex_order":"traversal"}'
+)
 #: The last 8 bytes of every ``.sfc`` file.
 END_MARKER = b"SFC-END\0"
 
@@ -129,7 +152,8 @@ def container_bytes(header: dict, sections: dict[str, bytes]) -> bytes:
         raise CodecParameterError(f"the header must be a dict (a JSON object), not {type(header).__name__}")
     _check_json(header, "")
     try:
-        head = json.dumps(header, sort_keys=True, allow_nan=False, ensure_ascii=False).encode("utf-8")
+        text = json.dumps(header, sort_keys=True, allow_nan=False, ensure_ascii=False, separators=(",", ":"))
+        head = _deflate(text.encode("utf-8"))
     except (TypeError, ValueError, RecursionError) as e:  # pragma: no cover - _check_json catches these
         raise CodecParameterError(f"the header cannot be written as JSON: {e}") from None
     if len(head) > 0xFFFFFFFF:
@@ -275,7 +299,7 @@ def read_container(source) -> Container:
         raise CodecError(f"{name}: the header is corrupt (CRC32 mismatch over bytes {at}..{at + hlen}): the "
                          f"file was damaged — copy it again from the original")
     try:
-        header = json.loads(head.decode("utf-8"), parse_constant=_reject_constant)
+        header = json.loads(_inflate(head, name, at).decode("utf-8"), parse_constant=_reject_constant)
     except (UnicodeDecodeError, ValueError, RecursionError) as e:
         raise CodecError(f"{name}: the header at byte {at} is not valid JSON ({type(e).__name__}: "
                          f"{str(e)[:200]}): the file was not written by specframe; {_FIX}") from None
@@ -313,6 +337,24 @@ def read_container(source) -> Container:
         raise CodecError(f"{name}: {cur.size - cur.pos} trailing bytes after the end marker at byte {at}: "
                          f"something was appended to the file — copy it again")
     return Container(version=(major, minor), header=header, sections=sections, size=cur.size)
+
+
+def _deflate(data: bytes) -> bytes:
+    c = zlib.compressobj(9, zlib.DEFLATED, -15, 9, zlib.Z_DEFAULT_STRATEGY, HEADER_ZDICT)
+    return c.compress(data) + c.flush()
+
+
+def _inflate(data: bytes, name: str, at: int) -> bytes:
+    d = zlib.decompressobj(-15, HEADER_ZDICT)
+    try:
+        out = d.decompress(data, MAX_HEADER_JSON + 1)
+    except zlib.error as e:
+        raise CodecError(f"{name}: the header at byte {at} does not inflate ({e}): the file was not written by "
+                         f"specframe; {_FIX}") from None
+    if len(out) > MAX_HEADER_JSON or d.unconsumed_tail or not d.eof or d.unused_data:
+        raise CodecError(f"{name}: the header at byte {at} is not one DEFLATE stream of at most {MAX_HEADER_JSON} "
+                         f"bytes of JSON: the file was not written by specframe; {_FIX}")
+    return out
 
 
 def _reject_constant(token: str):

@@ -163,6 +163,7 @@ def timing_child(path: str) -> None:
     out = {"import": t_import}
     with limited_blas():
         t = time.perf_counter()
+        cpu = time.process_time()
         shape = Shape(load_mesh(path))
         out["load"] = time.perf_counter() - t
         out["n"] = shape.n_vertices
@@ -179,6 +180,7 @@ def timing_child(path: str) -> None:
         t = time.perf_counter()
         rows = desc.describe(shape, centres)
         out["describe"] = time.perf_counter() - t
+        out["cpu"] = time.process_time() - cpu          # this process's CPU seconds for the same stages
     out["candidates"] = int(len(centres))
     out["dimension"] = int(rows.shape[1])
     out["total"] = out["load"] + out["eigen"] + out["wf"] + out["sampling"] + out["describe"]
@@ -217,12 +219,16 @@ def timing_table(t51: dict) -> tuple[list, list]:
     header = ["model", "vertices", "candidates", "eigenbasis s", "W_f s", "sampling s", "rows s", "total s",
               "cached: eigenbasis s", "cached: W_f s", "cached: rows s", "cached: total s",
               "s per 1k vertices (scratch / cached)"]
+    with_cpu = all("cpu" in r["scratch"] for r in t51["models"].values())
+    if with_cpu:
+        header += ["CPU s (scratch / cached)"]
     rows = []
     for name, r in t51["models"].items():
         s, c = r["scratch"], r["cached"]
         rows.append([name, f"{s['n']:,}", f"{s['candidates']:,}", secs(s["eigen"]), secs(s["wf"]), secs(s["sampling"]),
                      secs(s["describe"]), secs(s["total"]), secs(c["eigen"]), secs(c["wf"]), secs(c["describe"]),
-                     secs(c["total"]), f"{1000 * s['total'] / s['n']:.2f} / {1000 * c['total'] / c['n']:.2f}"])
+                     secs(c["total"]), f"{1000 * s['total'] / s['n']:.2f} / {1000 * c['total'] / c['n']:.2f}"]
+                    + ([f"{secs(s['cpu'])} / {secs(c['cpu'])}"] if with_cpu else []))
     return header, rows
 
 
@@ -246,8 +252,17 @@ def at_18k(t51: dict) -> tuple[dict, list[str]]:
         r = models["horse-18k"]
         out["measured"] = {m: r[m]["total"] for m in ("scratch", "cached")}
         notes.append(f"measured on horse-18k ({r['scratch']['n']:,} vertices): {out['measured']['scratch']:.1f} s "
-                     f"from scratch, {out['measured']['cached']:.1f} s cached")
+                     f"from scratch, {out['measured']['cached']:.1f} s cached" + _cpu_note(r))
+        if "cpu" in r["scratch"]:
+            out["cpu"] = {m: r[m]["cpu"] for m in ("scratch", "cached")}
     return out, notes
+
+
+def _cpu_note(r: dict) -> str:
+    if "cpu" not in r["scratch"]:
+        return ""
+    return (f" (CPU seconds of the process: {r['scratch']['cpu']:.1f} / {r['cached']['cpu']:.1f}; one BLAS thread, "
+            "so on an idle core the wall time is about the CPU time)")
 
 
 def timing_verdicts(t51: dict, label: str = "") -> list[str]:
@@ -260,7 +275,9 @@ def timing_verdicts(t51: dict, label: str = "") -> list[str]:
     for mode, target in (("cached", TIME_TARGETS["cached"]), ("scratch", TIME_TARGETS["scratch"])):
         v = use[mode]
         what = "with the eigenbasis cached" if mode == "cached" else "from scratch"
-        out.append(f"18k-vertex model {what}{label} ({src}): {v:.1f} s, target ≤ {target:g} s: "
+        cpu = values.get("cpu", {}).get(mode) if src == "horse-18k" else None
+        out.append(f"18k-vertex model {what}{label} ({src}): {v:.1f} s"
+                   + (f" ({cpu:.1f} CPU s)" if cpu is not None else "") + f", target ≤ {target:g} s: "
                    + ("**met**" if v <= target else f"**missed** ({v / target:.1f}× the target)"))
     return out
 
@@ -280,11 +297,12 @@ def query_child(spec: str) -> None:
     from specframe_features.regions import Scope
 
     job = json.loads(spec)
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     shape = Shape(load_mesh(job["query"]))
     point = int(job["which"]) * (shape.n_vertices // 3)
     res = detect(shape, job["query"], point, Scope(radius=job["radius"]), job["collection"], top=10, jobs=1)
-    print("RESULT " + json.dumps({"seconds": time.perf_counter() - t, "detect": res.seconds, "point": point,
+    print("RESULT " + json.dumps({"seconds": time.perf_counter() - t, "cpu": time.process_time() - cpu,
+                                  "detect": res.seconds, "point": point,
                                   "candidates": res.n_candidates, "timings": res.timings,
                                   "top": [[d.mesh, d.centre] for d in res.detections]}))
 
@@ -324,7 +342,8 @@ def reuse_lines(reuse: dict) -> list[str]:
     first = reuse["runs"][0]["seconds"]
     text = (f"Queries over a collection ({', '.join(reuse['collection'])}: {reuse['vertices']:,} vertices; query on "
             f"{reuse['query']}, `Scope(radius=R)`, top 10, one process): " + "; ".join(
-                f"{r['label']}: {r['seconds']:.2f} s ({r['seconds'] / first:.0%} of the first)" for r in reuse["runs"])
+                f"{r['label']}: {r['seconds']:.2f} s ({r['seconds'] / first:.0%} of the first; {r['cpu']:.2f} CPU s, "
+                f"load {r['load_average']})" for r in reuse["runs"])
             + ". A second query reads each mesh's eigenbasis, embedding, W_f and candidates from the cache, and "
             "the candidates' rows too when its descriptor settings (the scope fraction, n_bands) are those of an "
             "earlier query; the region vertex sets are recomputed from the distances.")

@@ -35,21 +35,26 @@ class HeatKernels:
         M-orthonormal eigenvectors.
     """
 
-    def __init__(self, shape: Shape, n_eigenvectors: int = DEFAULT_EIGENVECTORS, laplacian="cotangent"):
+    def __init__(self, shape: Shape, n_eigenvectors: int = DEFAULT_EIGENVECTORS, laplacian="cotangent", *,
+                 unit: Shape | None = None):
         from specframe_signals import spectral_data
 
         cache = shape.cache
-        self.shape = Shape(shape.mesh.normalized("area"), cache=cache if cache is not None else False)
+        # ``unit``: the unit-area Shape of another HeatKernels of ``shape``, whose bases and Laplacians it holds
+        self.shape = unit if unit is not None else Shape(shape.mesh.normalized("area"),
+                                                         cache=cache if cache is not None else False)
         data = spectral_data(self.shape, n_eigenvectors, laplacian, True, who="the heat kernels")
         self.values, self.vectors, self.mass, self.n_zero = data.values, data.vectors, data.mass, data.n_zero
 
     @classmethod
     def of(cls, shape: Shape, n_eigenvectors: int = DEFAULT_EIGENVECTORS, laplacian="cotangent") -> "HeatKernels":
-        """The heat kernels of ``shape``, built once per shape object and parameters."""
+        """The heat kernels of ``shape``, built once per shape object and parameters; all of one shape share
+        one unit-area Shape, so a smaller basis is a truncation of a larger one already computed."""
         held = _HELD.setdefault(shape, {})
         key = (int(n_eigenvectors), str(laplacian))
         if key not in held:
-            held[key] = cls(shape, n_eigenvectors, laplacian)
+            unit = next(iter(held.values())).shape if held else None
+            held[key] = cls(shape, n_eigenvectors, laplacian, unit=unit)
         return held[key]
 
     @property

@@ -39,7 +39,7 @@ with an empty ``SPECFRAME_CACHE`` (cold) and once more with new ``Shape`` object
 
 Prints plain tables and the Markdown section "## Matching"; ``--markdown PATH`` writes it into PATH; the
 numbers go to ``docs/figures/matching-results.json`` and the curves to ``docs/figures/matching-curves.png``.
-``--jobs N``: N pairs at once, each in its own process (the seconds per pipeline then share the cores).
+``--no-peer``: without the pyFM-engine row. ``--jobs N``: N pairs at once, each in its own process (the seconds per pipeline then share the cores).
 ``--quick``: one continuous camel pair and the decimated bunny-small (a smoke run; its JSON and PNG go to
 the temporary folder); ``--report-only``
 rebuilds the tables and figure from the JSON file.
@@ -433,8 +433,8 @@ def draw(groups, labels, path):
 
 
 def report(data, markdown=None, log=print):
-    labels = [p[0] for p in PIPELINES]
     pairs = data["pairs"]
+    labels = [p[0] for p in PIPELINES if any(p[0] in q["pipelines"] for q in pairs)]
     camel = [p for p in pairs if p["group"].startswith("camel")]
     cont = [p for p in camel if p["group"] == "camel-continuous"]
     copies = [p for p in pairs if p["group"] == "copy"]
@@ -561,7 +561,7 @@ def report(data, markdown=None, log=print):
 
 
 def main(argv=None):
-    global RESULTS, CURVES_PNG
+    global RESULTS, CURVES_PNG, PIPELINES
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--markdown", default=None)
@@ -570,6 +570,7 @@ def main(argv=None):
     ap.add_argument("--copies", nargs="*", default=["deformed", "remeshed", "decimated"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=1, help="pairs matched at once, each in its own process")
+    ap.add_argument("--no-peer", action="store_true", help="leave out the pyFM-engine row (the slowest)")
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--no-timing", action="store_true")
     ap.add_argument("--timing-worker", default=None, help=argparse.SUPPRESS)
@@ -612,10 +613,15 @@ def main(argv=None):
         data["truth_maps"][name] = truth_map_stats(a, b, truth)
     print("truth maps: " + ", ".join(f"{n} {v['orientation']:.2f}/{100 * v['torn_edges']:.0f}%"
                                      for n, v in data["truth_maps"].items()), flush=True)
-    jobs = [("camel", group, name) for group, todo in (("camel-continuous", continuous), ("camel-other", others))
-            for name in todo]
-    jobs += [("copy", mname, kind, args.seed + 100 * k + j) for k, mname in enumerate(meshes)
-             for j, kind in enumerate(copies)]
+    if args.no_peer:
+        PIPELINES = tuple(p for p in PIPELINES if p[0] != PEER)
+    camel = [("camel", group, name) for group, todo in (("camel-continuous", continuous), ("camel-other", others))
+             for name in todo]
+    made = [("copy", mname, kind, args.seed + 100 * k + j) for k, mname in enumerate(meshes)
+            for j, kind in enumerate(copies)]
+    jobs = [job for pair in zip(camel, made) for job in pair]          # alternate: a partial run stays mixed
+    jobs += camel[len(made):] + made[len(camel):]
+    rank = {job: i for i, job in enumerate(camel + made)}                  # tables: camel pairs first
     done = {}
     if args.jobs > 1:
         from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -625,12 +631,12 @@ def main(argv=None):
             for fut in as_completed(futures):
                 done[futures[fut]], text = fut.result()
                 print(text, flush=True)
-                data["pairs"] = [done[i] for i in sorted(done)]
+                data["pairs"] = [done[i] for i in sorted(done, key=lambda i: rank[jobs[i]])]
                 save()
     else:
         for i, job in enumerate(jobs):
             done[i], _ = run_job(job, args.seed, log=lambda s: print(s, flush=True))
-            data["pairs"] = [done[i] for i in sorted(done)]
+            data["pairs"] = [done[i] for i in sorted(done, key=lambda i: rank[jobs[i]])]
             save()
     labels = [p[0] for p in PIPELINES]
     best = best_pipeline(summarize(data["pairs"], labels))

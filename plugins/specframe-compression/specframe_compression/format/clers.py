@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from specframe.errors import CodecError
+from specframe_compression.format.clers_context import ReverseTracker, reverse_contexts
 from specframe_compression.format.entropy import decode_ints, encode_ints
 from specframe_compression.format.rangecoder import MAX_PER_BYTE, AdaptiveModel, RangeDecoder, RangeEncoder
 from specframe_compression.format.varint import ByteReader, put_uvarint
@@ -308,6 +309,32 @@ def _encode_adaptive(symbols: list, order: int) -> bytes:
     return enc.finish()
 
 
+def _encode_backwards(symbols: list) -> bytes:
+    enc = RangeEncoder()
+    models: dict = {}
+    for i, ctx in zip(range(len(symbols) - 1, -1, -1), reversed(reverse_contexts(symbols))):
+        m = models.get(ctx)
+        if m is None:
+            m = models[ctx] = AdaptiveModel(N_SYMBOLS)
+        enc.encode(m, symbols[i])
+    return enc.finish()
+
+
+def _decode_backwards(dec: RangeDecoder, n: int) -> list:
+    tr = ReverseTracker(n)
+    models: dict = {}
+    out = [0] * n
+    for i in range(n - 1, -1, -1):
+        ctx = tr.context()
+        m = models.get(ctx)
+        if m is None:
+            m = models[ctx] = AdaptiveModel(N_SYMBOLS)
+        s = dec.decode(m)
+        out[i] = s
+        tr.push(i, s)
+    return out
+
+
 def encode_symbols(symbols: list) -> bytes:
     """``u8 coder | u8 order k | payload``, the symbols coded by their ``k`` predecessors (C before
     the first), coder and order chosen for the fewest bytes:
@@ -321,13 +348,13 @@ def encode_symbols(symbols: list) -> bytes:
     best = bytes([0, 0]) + _encode_static(sym, 0)
     if sym.size:
         order = min(range(1, MAX_ORDER + 1), key=lambda k: _adaptive_bits(sym, k))
-        head = bytearray([1, order])
-        put_uvarint(head, sym.size)
-        payload = _encode_adaptive(symbols, order)
-        put_uvarint(head, len(payload))
-        cand = bytes(head) + payload
-        if len(cand) < len(best) and sym.size <= MAX_PER_BYTE * len(payload):
-            best = cand
+        for coder, payload in ((1, _encode_adaptive(symbols, order)), (2, _encode_backwards(symbols))):
+            head = bytearray([coder, order if coder == 1 else 0])
+            put_uvarint(head, sym.size)
+            put_uvarint(head, len(payload))
+            cand = bytes(head) + payload
+            if len(cand) < len(best) and sym.size <= MAX_PER_BYTE * len(payload):
+                best = cand
     return best
 
 
@@ -335,11 +362,11 @@ def decode_symbols(rd: ByteReader, where: str) -> list:
     """Inverse of :func:`encode_symbols`, reading from ``rd``; corrupt data raises CodecError."""
     coder = rd.u8("the symbol coder")
     order = rd.u8("the context order")
-    if coder > 1 or order > (MAX_STATIC_ORDER, MAX_ORDER)[coder]:
+    if coder > 2 or order > (MAX_STATIC_ORDER, MAX_ORDER, 0)[coder]:
         raise CodecError(f"{where}: traversal symbol coder {coder} of order {order} is unknown: the data is "
                          f"corrupt or from a newer specframe")
-    if coder == 1:
-        return _decode_adaptive(rd, order, where)
+    if coder:
+        return _decode_adaptive(rd, order, where, backwards=coder == 2)
     streams = []
     for k in range(N_SYMBOLS ** order):
         length = rd.uvarint("a symbol stream length", len(rd.data))
@@ -363,12 +390,16 @@ def decode_symbols(rd: ByteReader, where: str) -> list:
     return out
 
 
-def _decode_adaptive(rd: ByteReader, order: int, where: str) -> list:
+def _decode_adaptive(rd: ByteReader, order: int, where: str, backwards: bool = False) -> list:
     n = rd.uvarint("the symbol count")
     length = rd.uvarint("the range-coded length", len(rd.data))
     if n > MAX_PER_BYTE * length:  # the encoder never writes more (see rangecoder.MAX_PER_BYTE)
         raise CodecError(f"{where}: {n} symbols cannot fit in {length} range-coded bytes: the data is corrupt")
     dec = RangeDecoder(rd.take(length, "the range-coded symbols"), f"{where} symbols")
+    if backwards:
+        out = _decode_backwards(dec, n)
+        dec.check_end()
+        return out
     mod = N_SYMBOLS ** order
     models = [AdaptiveModel(N_SYMBOLS) for _ in range(mod)]
     out = [0] * n

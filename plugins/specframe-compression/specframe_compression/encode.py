@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,23 +66,6 @@ _HEADER_BITS = 8 * 250
 _RATE_PASSES = 6
 
 
-def _finish(mesh, frame, pipeline, ratio, bits, step, patch_size, labels, parts, tables, choice, unit, faces, conn,
-            targets, target, smoothing) -> CompressedMesh:
-    """The chosen codes, the reconstruction (smoothed), the file's bytes."""
-    codes = [finish_patch(p, unit[p.vertices], tb, int(c), targets) for p, tb, c in zip(parts, tables, choice)]
-    recon = np.empty_like(unit)
-    for p, code in zip(parts, codes):
-        recon[p.vertices] = code.reconstruction
-    t = time.perf_counter()
-    alpha = choose_smoothing(unit, recon, faces) if smoothing == "auto" else smoothing
-    recon = smooth(recon, faces, alpha)
-    result = CompressedMesh(mesh, frame, pipeline, ratio, bits, step, int(patch_size), labels, codes, alpha,
-                            unit, recon, connectivity=conn, res_step=targets.res_step, target=target)
-    result.seconds_smoothing = time.perf_counter() - t
-    result.data = encode(result)
-    return result
-
-
 def check_target(value, name: str) -> float | None:
     if value is None:
         return None
@@ -90,10 +74,15 @@ def check_target(value, name: str) -> float | None:
     return float(value)
 
 
-def _budget_for_bpv(bpv: float) -> float:
-    """The pipeline's largest budget Γ for a bits-per-vertex target (a code of Γ costs roughly
-    30 Γ bits per vertex; past that the residual layer takes over)."""
-    return float(min(0.4, max(0.02, bpv / 25.0)))
+def resolve_pipeline(pipeline, dictionary, solver, dictionary_params, solver_params) -> Pipeline:
+    """The pipeline ``compress`` uses: the given one, else the names (default: the best measured)."""
+    if pipeline is None:
+        params = dictionary_params if dictionary_params is not None or dictionary is not None \
+            else DEFAULT_DICTIONARY_PARAMS
+        sparams = solver_params if solver_params is not None or solver is not None else DEFAULT_SOLVER_PARAMS
+        pipeline = Pipeline(dictionary or "sgw_mhb", solver or "sormp", dict(params or {}), dict(sparams or {}))
+    pipeline.make_dictionary(), pipeline.make_solver()  # resolve names and parameters before any work
+    return pipeline
 
 
 def compress(mesh: Mesh, ratio: float = 0.2, *, bpv: float | None = None, max_error: float | None = None,
@@ -102,14 +91,15 @@ def compress(mesh: Mesh, ratio: float = 0.2, *, bpv: float | None = None, max_er
              pipeline: Pipeline | None = None, patch_size: int = DEFAULT_PATCH_SIZE, bits: int = DEFAULT_BITS,
              smoothing: "float | str" = "auto", rate_distortion: bool = True, jobs: int = 1,
              progress: bool = False, hausdorff: bool = True) -> CompressedMesh:
-    """Compress ``mesh`` (see the module docstring).
+    """Compress ``mesh`` (see the module docstring): :func:`analyse`, then :meth:`Analysis.encode`.
 
     Parameters
     ----------
     mesh : Mesh
     ratio : float in (0, 1]
-        Γ of eq. 3.3.8 (0.2 = 20 %): every patch's atom budget, and (without ``bpv``/``max_error``)
-        the rate: the file is at most as large as the pipeline's own code at Γ.
+        Γ of eq. 3.3.8 (0.2 = 20 %): every patch's atom budget (the pipeline's largest code), and
+        (without ``bpv``/``max_error``) the rate: the file is at most as large as the pipeline's own
+        code at Γ.
     bpv : float, optional
         Target bits per vertex of the whole file (connectivity included); the report has the real size.
     max_error : float, optional
@@ -138,23 +128,151 @@ def compress(mesh: Mesh, ratio: float = 0.2, *, bpv: float | None = None, max_er
     hausdorff : bool
         Compute the Hausdorff distance for the report (NaN when False).
     """
+    bpv = check_target(bpv, "bpv")
+    if bpv is not None and max_error is not None:
+        raise ParameterError("give one target: bpv (the file's size) or max_error (every vertex's error), not both")
+    if not rate_distortion and bpv is not None:
+        raise ParameterError("a bpv target needs the rate-distortion choice (rate_distortion=True); without it the "
+                             "ratio alone sets each patch's code")
+    analysis = analyse(mesh, ratio, max_error=max_error, keep_order=keep_order,
+                       pipeline=resolve_pipeline(pipeline, dictionary, solver, dictionary_params, solver_params),
+                       patch_size=patch_size, bits=bits, smoothing=smoothing, rate_distortion=rate_distortion,
+                       jobs=jobs, progress=progress)
+    return analysis.encode(bpv=bpv, hausdorff=hausdorff)
+
+
+@dataclass
+class Analysis:
+    """Everything the encoder computes before it decides (the expensive part): the connectivity in
+    its order, the patches and each patch's rate–distortion options. :meth:`encode` then writes a
+    file for any ``bpv`` target (or the ratio's rate) in a fraction of the time, so a
+    rate–distortion curve costs one analysis."""
+
+    mesh: Mesh
+    frame: Frame
+    pipeline: Pipeline
+    ratio: float
+    bits: int
+    step: float
+    patch_size: int
+    labels: np.ndarray
+    parts: list
+    tables: list
+    unit: np.ndarray
+    conn: object
+    targets: Targets
+    smoothing: "float | str"
+    max_error: float | None
+    stages: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+    def encode(self, *, bpv: float | None = None, hausdorff: bool = True) -> CompressedMesh:
+        """The compressed file for a ``bpv`` target (default: the analysis' ratio or max_error)."""
+        bpv = check_target(bpv, "bpv")
+        if bpv is not None and (self.max_error is not None or not self.targets.rate_distortion):
+            raise ParameterError("a bpv target needs an analysis with the rate-distortion choice and no max_error")
+        t0 = time.perf_counter()
+        stages = dict(self.stages)
+        n, faces, tables = self.mesh.n_vertices, self.conn.faces, self.tables
+        if self.max_error is not None:
+            target = f"max_error={self.max_error:g}"
+        elif bpv is not None:
+            target = f"bpv={bpv:g}"
+        else:
+            target = f"ratio={self.ratio:g}" + ("" if self.targets.rate_distortion else " (method only)")
+        t = time.perf_counter()
+        lam = float("nan")
+        budget = 0.0
+        if self.max_error is not None or not self.targets.rate_distortion:
+            choice = cheapest(tables)  # under max_error every option bounds the error; without RD there is one
+        elif bpv is not None:
+            fixed = 8.0 * (len(self.conn.data) + len(encode_ints(encode_labels(self.labels, faces)))
+                           + 12 * len(self.parts)) + _HEADER_BITS
+            budget = bpv * n - fixed
+            lam, choice = solve_lambda(tables, budget)
+        else:
+            budget = sum(tb.reference[1] if np.isfinite(tb.reference[1]) else float(tb.R.min()) for tb in tables)
+            lam, choice = solve_lambda(tables, budget)
+        stages["decide"] = time.perf_counter() - t
+        best = None
+        under, over = None, None  # (budget, real bits) pairs that met / missed a bpv target
+        for attempt in range(_RATE_PASSES):
+            t = time.perf_counter()
+            result = self._finish(choice, target)
+            result.lagrange = lam
+            stages["smoothing"] = stages.get("smoothing", 0.0) + result.seconds_smoothing
+            stages["write"] = stages.get("write", 0.0) + time.perf_counter() - t - result.seconds_smoothing
+            if bpv is None:
+                best = result
+                break
+            # the rate model is an estimate: steer the geometry budget by what the file really took
+            # (secant steps, then bisection between a budget that met the target and one that missed it)
+            goal, real = bpv * n, 8.0 * len(result.data)
+            if real <= goal:
+                if best is None or len(result.data) > len(best.data) or 8.0 * len(best.data) > goal:
+                    best = result
+                under = (budget, real) if under is None or budget > under[0] else under
+                if real > 0.97 * goal or lam <= LAMBDA_RANGE[0]:
+                    break
+            else:
+                over = (budget, real) if over is None or budget < over[0] else over
+                if best is None:
+                    best = result
+                if lam >= LAMBDA_RANGE[1]:
+                    break  # even the cheapest choice misses: the connectivity and header alone exceed it
+            t = time.perf_counter()
+            budget = 0.5 * (under[0] + over[0]) if under is not None and over is not None \
+                else budget - (real - 0.985 * goal)
+            lam, choice = solve_lambda(tables, budget)
+            stages["decide"] += time.perf_counter() - t
+        result = best
+        seconds = self.seconds + time.perf_counter() - t0
+        t = time.perf_counter()
+        errors = error_report(self.unit, result.unit_reconstruction, faces, hausdorff=hausdorff)
+        stages["metrics"] = time.perf_counter() - t
+        prefix = self.pipeline.prefix_support()
+        # eq. 3.3.8 of the atoms (a patch without atoms counts as its raw coordinates); the residuals are
+        # outside the method's accounting (their real bits are in the report)
+        accounted = sum(code_bits(c.q.shape[0], c.m, prefix=prefix) if c.base == "atoms"
+                        else 3 * p.n_vertices * ACCOUNTING_BITS for c, p in zip(result.codes, self.parts)) \
+            / (3.0 * n * ACCOUNTING_BITS)
+        result.report = build_report(result, section_sizes(result.data), errors, accounted=float(accounted),
+                                     lam=result.lagrange, seconds=seconds, stages=stages, tables=tables)
+        return result
+
+    def _finish(self, choice, target: str) -> CompressedMesh:
+        """The chosen codes, the reconstruction (smoothed), the file's bytes."""
+        unit, faces, targets = self.unit, self.conn.faces, self.targets
+        codes = [finish_patch(p, unit[p.vertices], tb, int(c), targets)
+                 for p, tb, c in zip(self.parts, self.tables, choice)]
+        recon = np.empty_like(unit)
+        for p, code in zip(self.parts, codes):
+            recon[p.vertices] = code.reconstruction
+        t = time.perf_counter()
+        alpha = choose_smoothing(unit, recon, faces) if self.smoothing == "auto" else self.smoothing
+        recon = smooth(recon, faces, alpha)
+        result = CompressedMesh(self.mesh, self.frame, self.pipeline, self.ratio, self.bits, self.step,
+                                int(self.patch_size), self.labels, codes, alpha, unit, recon, connectivity=self.conn,
+                                res_step=targets.res_step, target=target)
+        result.seconds_smoothing = time.perf_counter() - t
+        result.data = encode(result)
+        return result
+
+
+def analyse(mesh: Mesh, ratio: float = 0.2, *, max_error: float | None = None, keep_order: bool = False,
+            pipeline: Pipeline | None = None, patch_size: int = DEFAULT_PATCH_SIZE, bits: int = DEFAULT_BITS,
+            smoothing: "float | str" = "auto", rate_distortion: bool = True, jobs: int = 1,
+            progress: bool = False) -> Analysis:
+    """Steps 1–4 of the module docstring (parameters as :func:`compress`'s)."""
     ratio = check_ratio(ratio)
     bits = check_bits(bits)
     smoothing = check_smoothing(smoothing)
-    bpv, max_error = check_target(bpv, "bpv"), check_target(max_error, "max_error")
-    if bpv is not None and max_error is not None:
-        raise ParameterError("give one target: bpv (the file's size) or max_error (every vertex's error), not both")
-    if not rate_distortion and (bpv is not None or max_error is not None):
-        raise ParameterError("bpv and max_error targets need the rate-distortion choice (rate_distortion=True); "
-                             "without it the ratio alone sets each patch's code")
+    max_error = check_target(max_error, "max_error")
+    if not rate_distortion and max_error is not None:
+        raise ParameterError("a max_error target needs the rate-distortion choice (rate_distortion=True)")
     if not isinstance(mesh, Mesh):
         raise ParameterError(f"compress needs a specframe.Mesh, got {type(mesh).__name__}")
-    if pipeline is None:
-        params = dictionary_params if dictionary_params is not None or dictionary is not None \
-            else DEFAULT_DICTIONARY_PARAMS
-        sparams = solver_params if solver_params is not None or solver is not None else DEFAULT_SOLVER_PARAMS
-        pipeline = Pipeline(dictionary or "sgw_mhb", solver or "sormp", dict(params or {}), dict(sparams or {}))
-    pipeline.make_dictionary(), pipeline.make_solver()  # resolve names and parameters before any work
+    pipeline = resolve_pipeline(pipeline, None, None, None, None)
     stages: dict[str, float] = {}
     t0 = time.perf_counter()
     frame = Frame.of(mesh)
@@ -170,85 +288,18 @@ def compress(mesh: Mesh, ratio: float = 0.2, *, bpv: float | None = None, max_er
         raise ParameterError(f"patch_size={patch_size} gives a patch of {largest} vertices, above MAX_PATCH_SIZE = "
                              f"{MAX_PATCH_SIZE}, the largest patch a decoder rebuilds (its dictionary needs a dense "
                              f"eigenbasis of n_p² doubles): use patch_size ≤ {MAX_PATCH_SIZE} (the method's is "
-                             f"{DEFAULT_PATCH_SIZE})")
+                             f"1000)")
     parts = patches(faces, labels)
     stages["partition"] = time.perf_counter() - t
     if max_error is not None:
         targets = Targets(step, short_float(2.0 * max_error / math.sqrt(3.0) * (1 - 1e-8)), ratio, res_shifts=(0,),
                           residual_only=True)
-        target = f"max_error={max_error:g}"
         smoothing = 0.0
-    elif bpv is not None:
-        targets = Targets(step, step, _budget_for_bpv(bpv))
-        target = f"bpv={bpv:g}"
     else:
         targets = Targets(step, step, ratio, rate_distortion=bool(rate_distortion))
-        target = f"ratio={ratio:g}" + ("" if rate_distortion else " (method only)")
     t = time.perf_counter()
     args = [(p, unit[p.vertices], pipeline, targets) for p in parts]
     tables = map_patches(analyse_patch, args, jobs=jobs, progress=progress, desc="compress")
     stages["code"] = time.perf_counter() - t
-    t = time.perf_counter()
-    fixed_bits = 8.0 * (len(conn.data) + len(encode_ints(encode_labels(labels, faces))) + 12 * len(parts)) \
-        + _HEADER_BITS
-    lam = float("nan")
-    if max_error is not None or not rate_distortion:
-        choice = cheapest(tables)  # under max_error every option bounds the error; without RD there is one
-    elif bpv is not None:
-        budget = bpv * mesh.n_vertices - fixed_bits
-        lam, choice = solve_lambda(tables, budget)
-    else:
-        budget = sum(tb.reference[1] if np.isfinite(tb.reference[1]) else float(tb.R.min()) for tb in tables)
-        lam, choice = solve_lambda(tables, budget)
-    stages["decide"] = time.perf_counter() - t
-    best = None
-    under, over = None, None  # (budget, real bits) pairs that met / missed a bpv target
-    for attempt in range(_RATE_PASSES):
-        t = time.perf_counter()
-        result = _finish(mesh, frame, pipeline, ratio, bits, step, patch_size, labels, parts, tables, choice,
-                         unit, faces, conn, targets, target, smoothing)
-        result.lagrange = lam
-        stages["smoothing"] = stages.get("smoothing", 0.0) + result.seconds_smoothing
-        stages["write"] = stages.get("write", 0.0) + time.perf_counter() - t - result.seconds_smoothing
-        if bpv is None:
-            best = result
-            break
-        # the rate model is an estimate: steer the geometry budget by what the file really took
-        # (secant steps, then bisection between a budget that met the target and one that missed it)
-        goal, real = bpv * mesh.n_vertices, 8.0 * len(result.data)
-        if real <= goal:
-            if best is None or len(result.data) > len(best.data) or 8.0 * len(best.data) > goal:
-                best = result
-            under = (budget, real) if under is None or budget > under[0] else under
-            if real > 0.97 * goal or lam <= LAMBDA_RANGE[0]:
-                break
-        else:
-            over = (budget, real) if over is None or budget < over[0] else over
-            if best is None:
-                best = result
-            if lam >= LAMBDA_RANGE[1]:
-                break  # even the cheapest choice misses: the connectivity and header alone exceed it
-        t = time.perf_counter()
-        if under is not None and over is not None:
-            budget = 0.5 * (under[0] + over[0])
-        else:
-            budget -= real - 0.985 * goal
-        lam, choice = solve_lambda(tables, budget)
-        stages["decide"] += time.perf_counter() - t
-    result, lam = best, best.lagrange
-    codes = result.codes
-    recon = result.unit_reconstruction
-    data = result.data
-    seconds = time.perf_counter() - t0
-    t = time.perf_counter()
-    errors = error_report(unit, recon, faces, hausdorff=hausdorff)
-    stages["metrics"] = time.perf_counter() - t
-    prefix = pipeline.prefix_support()
-    # eq. 3.3.8 of the atoms (a patch without atoms counts as its raw coordinates); the residuals are
-    # outside the method's accounting (their real bits are in the report)
-    accounted = sum(code_bits(c.q.shape[0], c.m, prefix=prefix) if c.base == "atoms"
-                    else 3 * p.n_vertices * ACCOUNTING_BITS for c, p in zip(codes, parts)) \
-        / (3.0 * mesh.n_vertices * ACCOUNTING_BITS)
-    result.report = build_report(result, section_sizes(data), errors, accounted=float(accounted), lam=lam,
-                                 seconds=seconds, stages=stages, tables=tables)
-    return result
+    return Analysis(mesh, frame, pipeline, ratio, bits, step, int(patch_size), labels, parts, tables, unit, conn,
+                    targets, smoothing, max_error, stages, time.perf_counter() - t0)

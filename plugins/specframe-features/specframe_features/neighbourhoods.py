@@ -70,7 +70,12 @@ class Neighbourhoods:
         self.field = field
         self.head = np.ascontiguousarray(E[:, :k])
         self.head_sq = np.einsum("ij,ij->i", self.head, self.head)
+        ones = np.ones((E.shape[0], 1))
+        # ‖h_c − h_j‖² = [h_c, ‖h_c‖², 1] · [−2 h_j, 1, ‖h_j‖²]: one product, no passes over (B, n)
+        self._left = np.hstack([self.head, self.head_sq[:, None], ones])
+        self._right = np.ascontiguousarray(np.hstack([-2.0 * self.head, ones, self.head_sq[:, None]]).T)
         self.tail = np.sqrt(np.maximum(field._sq - self.head_sq, 0.0))
+        self.tail_max = float(self.tail.max(initial=0.0))
         self.margin = MARGIN * float(field._sq.max(initial=0.0))
         mesh = field.shape.mesh
         F = mesh.faces
@@ -107,21 +112,19 @@ class Neighbourhoods:
         return d
 
     def _lower_sq(self, c: np.ndarray) -> np.ndarray:
-        """``(B, n)`` squared head distances ``‖h_c − h_j‖²`` (lower bounds of ``D²``)."""
-        lb = self.head[c] @ self.head.T
-        lb *= -2.0
-        lb += self.head_sq[None, :]
-        lb += self.head_sq[c][:, None]
-        np.maximum(lb, 0.0, out=lb)
-        return lb
+        """``(B, n)`` squared head distances ``‖h_c − h_j‖²`` (lower bounds of ``D²``; a round-off below 0
+        near the centre is left: the comparisons carry :attr:`margin`)."""
+        return self._left[c] @ self._right
 
     def max_distances(self, c: np.ndarray, lower_sq: np.ndarray | None = None) -> np.ndarray:
         """``(B,)`` exact ``max_j D(c, j)`` from the bounds (see the module doc)."""
         lb = self._lower_sq(c) if lower_sq is None else lower_sq
-        floor = lb.max(axis=1)
-        upper = lb + (self.tail[c][:, None] + self.tail[None, :]) ** 2
-        reach = upper >= (floor - self.margin)[:, None]
-        far = np.flatnonzero(reach.any(axis=0))
+        need = lb.max(axis=1) - self.margin            # every D² reaching the farthest lower bound
+        tc = self.tail[c]
+        # a first cut with the largest tail, then the exact upper bound on the few left
+        maybe = np.flatnonzero((lb >= (need - (tc + self.tail_max) ** 2)[:, None]).any(axis=0))
+        upper = np.take(lb, maybe, axis=1) + (tc[:, None] + self.tail[maybe][None, :]) ** 2
+        far = maybe[(upper >= need[:, None]).any(axis=0)]
         return self._exact(c, far).max(axis=1, initial=0.0)
 
     def block(self, c: np.ndarray, positions: np.ndarray, radius: float) -> LocalBlock:

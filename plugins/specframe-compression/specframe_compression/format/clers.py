@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from specframe.errors import CodecError
-from specframe_compression.format.clers_context import ReverseTracker, reverse_contexts
+from specframe_compression.format.clers_context import VARIANTS, ReverseTracker, reverse_contexts, variant_table
 from specframe_compression.format.entropy import decode_ints, encode_ints
 from specframe_compression.format.rangecoder import MAX_PER_BYTE, AdaptiveModel, RangeDecoder, RangeEncoder
 from specframe_compression.format.varint import ByteReader, put_uvarint
@@ -276,18 +276,6 @@ def _contexts(sym: np.ndarray, order: int) -> np.ndarray:
     return ctx
 
 
-def _adaptive_bits(sym: np.ndarray, order: int) -> float:
-    """Ideal code length of the symbols under adaptive Krichevsky-Trofimov models per context."""
-    from scipy.special import gammaln
-
-    ctx = _contexts(sym, order)
-    _, cnt = np.unique(ctx * N_SYMBOLS + sym, return_counts=True)
-    _, tot = np.unique(ctx, return_counts=True)
-    nats = (gammaln(tot + N_SYMBOLS / 2).sum() - tot.size * gammaln(N_SYMBOLS / 2)
-            - gammaln(cnt + 0.5).sum() + cnt.size * gammaln(0.5))
-    return float(nats / np.log(2))
-
-
 def _encode_static(sym: np.ndarray, order: int) -> bytes:
     ctx = _contexts(sym, order)
     buf = bytearray()
@@ -309,10 +297,23 @@ def _encode_adaptive(symbols: list, order: int) -> bytes:
     return enc.finish()
 
 
-def _encode_backwards(symbols: list) -> bytes:
+def _kt_bits(ctx: np.ndarray, sym: np.ndarray) -> float:
+    """Ideal code length of ``sym`` under adaptive Krichevsky-Trofimov models per context ``ctx``."""
+    from scipy.special import gammaln
+
+    _, cnt = np.unique(ctx * N_SYMBOLS + sym, return_counts=True)
+    _, tot = np.unique(ctx, return_counts=True)
+    nats = (gammaln(tot + N_SYMBOLS / 2).sum() - tot.size * gammaln(N_SYMBOLS / 2)
+            - gammaln(cnt + 0.5).sum() + cnt.size * gammaln(0.5))
+    return float(nats / np.log(2))
+
+
+def _encode_backwards(symbols: list, contexts: list, variant: int) -> bytes:
     enc = RangeEncoder()
     models: dict = {}
-    for i, ctx in zip(range(len(symbols) - 1, -1, -1), reversed(reverse_contexts(symbols))):
+    lut = variant_table(variant)
+    for i in range(len(symbols) - 1, -1, -1):
+        ctx = lut[contexts[i]]
         m = models.get(ctx)
         if m is None:
             m = models[ctx] = AdaptiveModel(N_SYMBOLS)
@@ -320,18 +321,20 @@ def _encode_backwards(symbols: list) -> bytes:
     return enc.finish()
 
 
-def _decode_backwards(dec: RangeDecoder, n: int) -> list:
+def _decode_backwards(dec: RangeDecoder, n: int, variant: int) -> list:
     tr = ReverseTracker(n)
+    context, push = tr.context, tr.push
+    lut = variant_table(variant)
     models: dict = {}
     out = [0] * n
     for i in range(n - 1, -1, -1):
-        ctx = tr.context()
+        ctx = lut[context()]
         m = models.get(ctx)
         if m is None:
             m = models[ctx] = AdaptiveModel(N_SYMBOLS)
         s = dec.decode(m)
         out[i] = s
-        tr.push(i, s)
+        push(i, s)
     return out
 
 
@@ -347,14 +350,20 @@ def encode_symbols(symbols: list) -> bytes:
     # split streams pay a table per context: only order 0 (which lzma may still win on very regular meshes)
     best = bytes([0, 0]) + _encode_static(sym, 0)
     if sym.size:
-        order = min(range(1, MAX_ORDER + 1), key=lambda k: _adaptive_bits(sym, k))
-        for coder, payload in ((1, _encode_adaptive(symbols, order)), (2, _encode_backwards(symbols))):
-            head = bytearray([coder, order if coder == 1 else 0])
-            put_uvarint(head, sym.size)
-            put_uvarint(head, len(payload))
-            cand = bytes(head) + payload
-            if len(cand) < len(best) and sym.size <= MAX_PER_BYTE * len(payload):
-                best = cand
+        # the adaptive coders by their ideal code lengths; only the best is run
+        contexts = reverse_contexts(symbols)
+        full = np.asarray(contexts, dtype=np.int64)
+        options = [(_kt_bits(_contexts(sym, k), sym), 1, k) for k in range(1, MAX_ORDER + 1)]
+        options += [(_kt_bits(np.asarray(variant_table(v), dtype=np.int64)[full], sym), 2, v)
+                    for v in range(len(VARIANTS))]
+        _, coder, param = min(options)
+        payload = _encode_adaptive(symbols, param) if coder == 1 else _encode_backwards(symbols, contexts, param)
+        head = bytearray([coder, param])
+        put_uvarint(head, sym.size)
+        put_uvarint(head, len(payload))
+        cand = bytes(head) + payload
+        if len(cand) < len(best) and sym.size <= MAX_PER_BYTE * len(payload):
+            best = cand
     return best
 
 
@@ -362,7 +371,7 @@ def decode_symbols(rd: ByteReader, where: str) -> list:
     """Inverse of :func:`encode_symbols`, reading from ``rd``; corrupt data raises CodecError."""
     coder = rd.u8("the symbol coder")
     order = rd.u8("the context order")
-    if coder > 2 or order > (MAX_STATIC_ORDER, MAX_ORDER, 0)[coder]:
+    if coder > 2 or order > (MAX_STATIC_ORDER, MAX_ORDER, len(VARIANTS) - 1)[coder]:
         raise CodecError(f"{where}: traversal symbol coder {coder} of order {order} is unknown: the data is "
                          f"corrupt or from a newer specframe")
     if coder:
@@ -397,7 +406,7 @@ def _decode_adaptive(rd: ByteReader, order: int, where: str, backwards: bool = F
         raise CodecError(f"{where}: {n} symbols cannot fit in {length} range-coded bytes: the data is corrupt")
     dec = RangeDecoder(rd.take(length, "the range-coded symbols"), f"{where} symbols")
     if backwards:
-        out = _decode_backwards(dec, n)
+        out = _decode_backwards(dec, n, order)
         dec.check_end()
         return out
     mod = N_SYMBOLS ** order

@@ -9,7 +9,7 @@ decided (the stack rule of :mod:`~specframe_compression.format.clers` is local: 
 glues to the nearest unmatched closing edge before it in the tour), so the tracker knows which
 corners of the piece share a vertex and how many faces of the piece each such vertex has.
 
-The context of symbol ``i`` is that count, capped, for the two vertices of the gate of face
+The context of symbol ``i`` is that count, capped (:data:`VARIANTS`), for the two vertices of the gate of face
 ``i + 1`` (the edge by which it hangs from face ``i`` unless ``i`` is E), and the two symbols after
 ``i``. Nearly-complete fans make R, L and E likely, fresh ones C: the same information valence
 coders use. Only the string is used, so the encoder (which runs the tracker on its final string)
@@ -24,6 +24,19 @@ from collections import deque
 
 CAP = 9  # counts 0..CAP-1 and "CAP or more"
 N_CONTEXTS = CAP * CAP * 25
+#: the context variants a coder may pick (by the size it expects): ``(cap, with the second symbol)``;
+#: small meshes prefer fewer contexts
+VARIANTS = ((CAP - 1, True), (CAP - 1, False), (5, True), (5, False))
+
+
+def variant_table(variant: int) -> list:
+    """``lut[ctx]``: the context of :data:`VARIANTS` ``[variant]`` for each full context."""
+    cap, second = VARIANTS[variant]
+    lut = []
+    for ctx in range(N_CONTEXTS):
+        s2, s1, b, a = ctx % 5, ctx // 5 % 5, ctx // 25 % CAP, ctx // (25 * CAP)
+        lut.append(((min(a, cap) * CAP + min(b, cap)) * 5 + s1) * 5 + (s2 if second else 0))
+    return lut
 
 
 class ReverseTracker:

@@ -6,11 +6,12 @@
 1. **Table 4.1 of the method**: bunny-small, cow, fandisk, homer and the horse decimated to about 8,400
    vertices (``trimesh``'s ``simplify_quadric_decimation(face_count=16800)``: quadric edge collapse by
    fast-simplification) at 20 % and 50 % random missing vertices (``random_unknown``), seeds 0, 1, 2
-   averaged: ``sparse`` (the method: l1 on the MHB, 30 % of n eigenvectors capped at 2000), ``sparse``
-   with ``solver="omp"``, ``sparse_smooth`` and the baselines ``lsm`` (w = 1000), ``harmonic`` and
-   ``thin_plate``; the decomposition seconds (first call per connectivity: the eigenbasis is computed),
-   the l1 solve seconds and their sum (target on horse-8.4k: ≤ 20 s); the dissertation's numbers next to
-   ours.
+   averaged: ``joint`` (the default: the joint objective with cross-validated parameters, local patches
+   above 5,000 vertices), ``sparse`` (the method: l1 on the MHB, 30 % of n eigenvectors capped at 2000),
+   ``sparse_smooth`` and the baselines ``lsm`` (w = 1000), ``harmonic`` and ``thin_plate``; the
+   decomposition seconds (first call per connectivity: the eigenbasis is computed), the l1 solve seconds,
+   the default's whole call (target on horse-8.4k: ≤ 20 s); the dissertation's numbers next to ours; then
+   the lasso on the cow's MHB by FISTA (``l1``) and by coordinate descent (``cd``), same objective.
 2. **RMSE against the missing ratio** 10 … 60 % on cow and fandisk (seed 0):
    ``docs/img/inpainting/rmse-<mesh>.png`` and ``.csv``.
 3. **Contiguous damaged regions** on fandisk and rocker-arm: geodesic balls of radius 3, 6, 10 % of the
@@ -18,11 +19,12 @@
    sharing one of its edges) and around a flat one (smallest such angle, farthest from the sharp
    features); RMSE over the region.
 4. **Hole filling**: geodesic disks of radius 3, 6, 10 % of the diagonal cut out of cow, fandisk and
-   bunny-small and filled by Liepa + ``sparse`` (what ``specframe fill-holes --method sparse`` does),
+   bunny-small and filled by Liepa + ``joint`` (what ``specframe fill-holes`` does), Liepa + ``sparse``,
    Liepa + ``sparse_smooth``, Liepa + ``thin_plate``, Liepa's flat patch alone and CGAL
    (``fill_holes(method="cgal", fair=True)``); RMS distance of the inserted vertices to the original
    surface in the unit-cube frame, and seconds. Then the real holes of ``stanford-bunny.obj``
-   (``max_edges=500``; Liepa + sparse there with ``--bunny-eigenvectors`` = 300 eigenvectors by default).
+   (``max_edges=500``; the default Liepa + joint, timed whole; Liepa + sparse with ``--bunny-sparse``, on
+   ``--bunny-eigenvectors`` = 300 eigenvectors by default).
 
 All RMSEs are those of :mod:`specframe_inpainting.inpaint`: the truth is scaled into the unit cube (longest
 bounding-box side 1) and the RMSE is ``sqrt(mean over unknown vertices of ‖x − x̂‖²)`` (per vertex,
@@ -90,15 +92,20 @@ LSM_W = 1000.0
 
 #: The methods of Table 4.1, in column order: key -> (label, inpaint kwargs); sparse_smooth is derived.
 TABLE_METHODS = {
-    "sparse": ("sparse (l1)", {"method": "sparse"}),
-    "omp": ("sparse (omp)", {"method": "sparse", "solver": "omp"}),
+    "joint": ("joint (default)", {"method": "joint"}),
+    "sparse": ("sparse (l1)", {"method": "sparse", "mode": "global"}),
     "sparse_smooth": ("sparse_smooth", None),
     "lsm": ("lsm (w=1000)", {"method": "lsm", "lsm_weight": LSM_W}),
     "harmonic": ("harmonic", {"method": "harmonic"}),
     "thin_plate": ("thin_plate", {"method": "thin_plate"}),
 }
-CURVE_METHODS = ("sparse", "sparse_smooth", "lsm", "thin_plate", "harmonic")
-REGION_METHODS = ("sparse", "sparse_smooth", "thin_plate", "lsm", "harmonic")
+CURVE_METHODS = ("joint", "lsm", "thin_plate", "harmonic")
+REGION_METHODS = ("joint", "thin_plate", "lsm", "harmonic")
+#: ``--with-sparse``: the dissertation's ``sparse`` and ``sparse_smooth`` in the regions and hole tables too
+#: (their l1 fits on the whole mesh are most of the run's time; Table 4.1 always has them).
+REGION_METHODS_SPARSE = ("joint", "sparse", "sparse_smooth", "thin_plate", "lsm", "harmonic")
+#: The default method's target against least-squares meshes on random missing vertices.
+JOINT_TARGET = 0.95
 
 #: Table 4.1 of the dissertation: our mesh -> (their mesh, eigenvectors, decomposition s,
 #: {ratio: (error, l1 s)}).
@@ -173,8 +180,11 @@ class MemoryCache:
     def __init__(self):
         self.entries: dict = {}
 
-    def load(self, key):
-        return self.entries.get(key)
+    def load(self, key, validate=None):
+        entry = self.entries.get(key)
+        if entry is not None and validate is not None and validate(entry):
+            return None  # what the disk cache does with an entry its validator rejects: recompute
+        return entry
 
     def store(self, key, arrays, attrs=None) -> bool:
         self.entries[key] = SimpleNamespace(arrays=dict(arrays), attrs=dict(attrs or {}))
@@ -194,6 +204,8 @@ class Bench:
         self.cache = MemoryCache()
         self.decomposition: dict[str, float] = {}
         self.calls = 0
+        self.tp_choices = 0
+        self.joint_fits = 0
 
     @staticmethod
     def connectivity(mesh) -> str:
@@ -205,6 +217,8 @@ class Bench:
         key = self.connectivity(mesh)
         res = self.mod.inpaint(mesh, known, truth=truth, cache=self.cache, **kwargs)
         self.calls += 1
+        self.joint_fits += len(res.report.choices)
+        self.tp_choices += sum(c.startswith("thin-plate only") for c in res.report.choices)
         dec = res.report.seconds_by_stage.get("decomposition")
         if dec is not None and key not in self.decomposition:
             self.decomposition[key] = dec
@@ -378,15 +392,16 @@ def table_41(bench: Bench, meshes: Meshes, names, ratios, seeds, check_mesh: str
         return float(np.std(vals))
 
     header = ["mesh", "vertices", "eigenvectors", "decomposition s", "missing"] + \
-        [TABLE_METHODS[m][0] for m in TABLE_METHODS] + ["MHB best fit", "l1 solve s", "omp solve s", "sparse (l1) per coord.",
-                                                        "sparse total s (decomp. + l1)"]
+        [TABLE_METHODS[m][0] for m in TABLE_METHODS] + ["MHB best fit", "joint / lsm", "joint s", "l1 solve s",
+                                                        "sparse (l1) per coord.", "sparse total s (decomp. + l1)"]
     prow, mrow = [], []
     for name in names:
         d = info[name]
         for ratio in ratios:
             vals = {m: mean(name, ratio, m) for m in TABLE_METHODS}
             common = [name, f"{d['n']:,}", str(d["k"]), fmt_s(d["decomposition"]), f"{100 * ratio:.0f} %"]
-            tail = [fmt_e(d["oracle"]), fmt_s(mean(name, ratio, "sparse", "solve")), fmt_s(mean(name, ratio, "omp", "solve")),
+            tail = [fmt_e(d["oracle"]), f"{mean(name, ratio, 'joint') / mean(name, ratio, 'lsm'):.3f}",
+                    fmt_s(mean(name, ratio, "joint", "seconds")), fmt_s(mean(name, ratio, "sparse", "solve")),
                     fmt_e(mean(name, ratio, "sparse", "rmse_pc")),
                     fmt_s(d["decomposition"] + mean(name, ratio, "sparse", "solve"))]
             p, md = mark_best(vals, True), mark_best(vals, False)
@@ -415,12 +430,20 @@ def table_41(bench: Bench, meshes: Meshes, names, ratios, seeds, check_mesh: str
                  f"(range {min(ratios_l1):.2f}–{max(ratios_l1):.2f}); `sparse_smooth` / `lsm`: mean "
                  f"{np.mean(ratios_smooth):.3f}× (range {min(ratios_smooth):.3f}–{max(ratios_smooth):.3f}).")
     orc = [mean(n_, r_, "sparse") / info[n_]["oracle"] for n_ in names for r_ in ratios]
-    omp_better = sum(mean(n_, r_, "omp") < mean(n_, r_, "sparse") for n_ in names for r_ in ratios)
     below = sum(info[n_]["oracle"] < mean(n_, r_, "lsm") for n_ in names for r_ in ratios)
-    lines.append(f"The dictionary is not what limits `sparse`: the best fit of the whole shape in the same MHB is below "
-                 f"LSM's RMSE in {below} of {total} cases, and the l1 estimate's RMSE is {np.mean(orc):.1f}× that best "
-                 f"fit on average (range {min(orc):.1f}–{max(orc):.1f}); `sparse (omp)` is below `sparse (l1)` in "
-                 f"{omp_better} of {total} cases.")
+    lines.append(f"The best fit of the whole shape in the same MHB (every vertex known) is below LSM's RMSE in {below} "
+                 f"of {total} cases; the l1 estimate's RMSE is {np.mean(orc):.1f}× that best fit on average (range "
+                 f"{min(orc):.1f}–{max(orc):.1f}). The best fit is not an estimate: it sees the unknown vertices.")
+    jq = {(n_, r_): mean(n_, r_, "joint") / mean(n_, r_, "lsm") for n_ in names for r_ in ratios}
+    both = [n_ for n_ in names if all(jq[(n_, r_)] <= JOINT_TARGET for r_ in ratios)]
+    need = min(4, len(names))
+    lines.append(f"Target \"the default (`joint`) at least {100 * (1 - JOINT_TARGET):.0f} % below LSM at "
+                 + " and ".join(f"{100 * r_:.0f} %" for r_ in ratios) + f" on at least {need} of {len(names)} meshes\": "
+                 + ("met" if len(both) >= need else "missed")
+                 + f" ({len(both)} of {len(names)}); joint / lsm: "
+                 + "; ".join(f"{n_} {100 * r_:.0f} % {jq[(n_, r_)]:.3f}" for n_ in names for r_ in ratios)
+                 + f" (mean {np.mean(list(jq.values())):.3f}). Cross-validation chose the thin-plate candidate (no "
+                 f"dictionary) in {bench.tp_choices} of {bench.joint_fits} joint fits (patches) in this table.")
     if met == total:
         lines.append(f"Target \"sparse below LSM\": met (the l1 sparse method is below LSM in all {total} cases).")
     else:
@@ -432,6 +455,11 @@ def table_41(bench: Bench, meshes: Meshes, names, ratios, seeds, check_mesh: str
     if "horse-8.4k" in names:
         d = info["horse-8.4k"]
         for ratio in ratios:
+            tot = mean("horse-8.4k", ratio, "joint", "seconds")
+            status = "met" if tot <= HORSE_TARGET_S else f"missed ({tot / HORSE_TARGET_S:.1f}× the target)"
+            horse.append(f"horse-8.4k at {100 * ratio:.0f} %: the default pipeline (`joint`, local patches: "
+                         f"eigenbases of the patches, cross-validation and fits, one `inpaint` call) {tot:.1f} s "
+                         f"(mean of the seeds); target ≤ {HORSE_TARGET_S:g} s: {status}.")
             tot = d["decomposition"] + mean("horse-8.4k", ratio, "sparse", "solve")
             status = "met" if tot <= HORSE_TARGET_S else f"missed ({tot / HORSE_TARGET_S:.1f}× the target)"
             horse.append(f"horse-8.4k at {100 * ratio:.0f} %: sparse pipeline {d['decomposition']:.1f} s "
@@ -460,22 +488,26 @@ def table_41(bench: Bench, meshes: Meshes, names, ratios, seeds, check_mesh: str
                           f"{info[name]['decomposition']:.1f} + {mean(name, ratio, 'sparse', 'solve'):.1f}"])
     if prow2:
         show("Against the dissertation's Table 4.1", ph, prow2)
-    spread_line = "" if len(seeds) < 2 else "Seed spread (standard deviation of the `sparse` (l1) RMSE over the seeds): " + "; ".join(
-        f"{n_} {100 * r_:.0f} % {spread(n_, r_, 'sparse'):.1e}" for n_ in names for r_ in ratios) + "."
+    spread_line = "" if len(seeds) < 2 else "Seed spread (standard deviation of the RMSE over the seeds, joint / lsm): " + "; ".join(
+        f"{n_} {100 * r_:.0f} % {spread(n_, r_, 'joint'):.1e} / {spread(n_, r_, 'lsm'):.1e}" for n_ in names for r_ in ratios) + "."
 
     md = [
         "### Table 4.1: recovery of random missing vertices",
         "",
         f"Random missing vertices (`random_unknown(n, ratio, seed)`), seeds {', '.join(map(str, seeds))}, "
         "mean RMSE over the unknown vertices in the unit cube (per-vertex Euclidean norm; best in bold). "
+        "`joint` is the default: the joint objective on the MHB (30 % of n, or of each patch's vertices, capped at "
+        "2000) with λ₁, λ₂ cross-validated on held-back known vertices plus the thin-plate interpolation of its "
+        "residual, on the whole mesh up to 5,000 vertices and on local patches above (fandisk, homer, horse-8.4k); "
+        "joint s: its whole `inpaint` call (eigenbases included). "
         "`sparse (l1)` is the dissertation's method (l1 on the MHB, dictionary 30 % of n capped at 2000, "
         "default scaled-lasso λ); `sparse (omp)` the same dictionary with OMP; `sparse_smooth` adds the "
         "thin-plate interpolation of the l1 fit's residual; `lsm` least-squares meshes with w = 1000, "
         "`harmonic` and `thin_plate` uniform-Laplacian interpolation. MHB best fit: the RMSE over all vertices of "
         "the least-squares fit of the true shape in the whole dictionary (every vertex known, no sparsity) — "
         "a floor for any estimate made of these atoms alone. Decomposition s: the eigenbasis "
-        "computation of the first call on each mesh (computed, not read from a cache); solve s: mean "
-        "`seconds_by_stage['solve']` of the l1 / OMP fits. "
+        "computation of the first call on each mesh (computed, not read from a cache); l1 solve s: mean "
+        "`seconds_by_stage['solve']` of the l1 fits. "
         + ("horse-8.4k is `horse.ply` decimated with `trimesh.load(path, process=False)."
            f"simplify_quadric_decimation(face_count={HORSE_FACES})` (quadric edge collapse by "
            f"fast-simplification): {info['horse-8.4k']['n']:,} vertices, {meshes['horse-8.4k'].n_faces:,} faces, "
@@ -493,6 +525,52 @@ def table_41(bench: Bench, meshes: Meshes, names, ratios, seeds, check_mesh: str
     md += [f"* {line}" for line in lines + horse + ([check_line] if check_line else [])]
     md.append("")
     return results, info, "\n".join(md), lines + horse
+
+
+def solver_timing(bench: Bench, meshes: Meshes, name: str = "cow", ratio: float = 0.2) -> tuple[str, list]:
+    """The lasso on the MHB's known rows, one α, by FISTA (``l1``) and coordinate descent (``cd``)."""
+    from specframe.plugin import registry
+    from specframe_inpainting.regions import random_unknown
+
+    mesh = meshes[name]
+    atoms = bench.atoms(mesh)
+    known = ~random_unknown(mesh.n_vertices, ratio, 0)
+    rows = np.flatnonzero(known)
+    Y = np.where(known[:, None], np.asarray(mesh.vertices), 0.0)
+    A = atoms.atoms(np.arange(atoms.shape[1]))[rows]
+    alpha = 1e-3 * float(np.abs(A.T @ Y[rows]).max())
+
+    def objective(code):
+        X = np.zeros((atoms.shape[1], 3))
+        X[code.support] = code.coefficients
+        return float(0.5 * np.sum((Y[rows] - A @ X) ** 2) + alpha * np.abs(X).sum())
+
+    out = {}
+    for label, solver, params in (("FISTA (l1, path of 20 α)", "l1", {"alpha": alpha}),
+                                  ("FISTA (l1, path=1)", "l1", {"alpha": alpha, "path": 1}),
+                                  ("coordinate descent (cd, celer)", "cd", {"alpha": alpha, "backend": "celer"}),
+                                  ("coordinate descent (cd, scikit-learn)", "cd", {"alpha": alpha, "backend": "sklearn"})):
+        t0 = time.perf_counter()
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            code = registry.create("solver", solver, **params).solve(atoms, Y, rows=rows)
+        out[label] = (time.perf_counter() - t0, objective(code), int(np.asarray(code.support).size))
+        log(f"  {label}: {out[label][0]:.2f} s, objective {out[label][1]:.6e}, {out[label][2]} atoms")
+    best = min(v[1] for v in out.values())
+    cd_s = out["coordinate descent (cd, celer)"][0]
+    header = ["solver", "seconds", "objective", "objective − best (relative)", "atoms used", "seconds / cd (celer)"]
+    rows_ = [[k, fmt_s(v[0]), f"{v[1]:.6e}", f"{(v[1] - best) / best:.1e}", str(v[2]), f"{v[0] / cd_s:.1f}"]
+             for k, v in out.items()]
+    show(f"The lasso on {name}'s MHB ({atoms.shape[1]} atoms, {rows.size} known rows, 3 channels), one α", header, rows_)
+    ratio_fista = out["FISTA (l1, path of 20 α)"][0] / cd_s
+    line = (f"Lasso on the {name} MHB ({atoms.shape[1]} atoms, {rows.size:,} known rows, x, y, z; α = 10⁻³ α_max, the "
+            f"same objective ½‖y − Ax‖² + α‖x‖₁): coordinate descent (`cd`, celer) {cd_s:.2f} s against FISTA (`l1`) "
+            f"{out['FISTA (l1, path of 20 α)'][0]:.2f} s along its default path ({ratio_fista:.1f}×) and "
+            f"{out['FISTA (l1, path=1)'][0]:.2f} s at α directly; objectives in the table.")
+    md = ["### The lasso solvers on an explicit dictionary", "", md_table(header, rows_), "", f"* {line}", ""]
+    return "\n".join(md), [line]
 
 
 # --------------------------------------------------------------------------------------------
@@ -523,7 +601,7 @@ def curves(bench: Bench, meshes: Meshes, names, ratios, table_results) -> str:
         write_csv(IMG / f"rmse-{name}.csv", ["mesh", "vertices", "missing_ratio", "method", "rmse",
                                              "rmse_per_coordinate", "seconds"], rows)
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        styles = {"sparse": "o-", "sparse_smooth": "s-", "lsm": "^--", "thin_plate": "x:", "harmonic": "d-."}
+        styles = {"joint": "o-", "sparse": "o-", "sparse_smooth": "s-", "lsm": "^--", "thin_plate": "x:", "harmonic": "d-."}
         for m in CURVE_METHODS:
             ax.plot([100 * r for r in ratios], [data[r][m]["rmse"] for r in ratios], styles[m],
                     label=TABLE_METHODS[m][0])
@@ -592,11 +670,12 @@ def pick_centres(mesh) -> dict:
             "features": int(len(features)), "max": float(s.max())}
 
 
-def regions(bench: Bench, meshes: Meshes, names, radii) -> str:
+def regions(bench: Bench, meshes: Meshes, names, radii, methods=REGION_METHODS) -> str:
     from specframe_inpainting.regions import ball
 
     rows, csv_rows, notes, centre_lines = [], [], [], []
-    wins = {"sparse": [], "sparse_smooth": []}
+    wins = {m: [] for m in ("joint", "sparse", "sparse_smooth") if m in methods}
+    ratio_cols = [m for m in ("joint", "sparse", "sparse_smooth") if m in methods]
     for name in names:
         mesh = meshes[name]
         diag = diagonal(mesh.vertices)
@@ -609,30 +688,33 @@ def regions(bench: Bench, meshes: Meshes, names, radii) -> str:
             v = c[kind][0]
             for rad in radii:
                 region = ball(mesh, v, rad * diag, metric="geodesic")
-                r = all_methods(bench, mesh, ~region, REGION_METHODS,
+                r = all_methods(bench, mesh, ~region, methods,
                                 tag=f"{name} {kind} r={100 * rad:.0f} % ({int(region.sum())} vertices)")
-                vals = {m: r[m]["rmse"] for m in REGION_METHODS}
+                vals = {m: r[m]["rmse"] for m in methods}
                 best_smooth = min(vals["thin_plate"], vals["lsm"], vals["harmonic"])
                 for m in wins:
-                    wins[m].append((name, kind, rad, vals[m] < best_smooth, vals[m] / best_smooth))
+                    wins[m].append((name, kind, rad, vals[m] <= best_smooth, vals[m] / best_smooth))
                 fm = mark_best(vals, False)
                 fp = mark_best(vals, True)
                 base = [name, f"{kind} (v {v})", f"{100 * rad:.0f} %", f"{int(region.sum()):,}"]
-                rows.append((base + [fp[m] for m in REGION_METHODS] + [f"{vals['sparse'] / vals['thin_plate']:.2f}",
-                                                                          f"{vals['sparse_smooth'] / vals['thin_plate']:.3f}"],
-                             base + [fm[m] for m in REGION_METHODS] + [f"{vals['sparse'] / vals['thin_plate']:.2f}",
-                                                                          f"{vals['sparse_smooth'] / vals['thin_plate']:.3f}"]))
+                ratios_ = [f"{vals[m] / vals['thin_plate']:.3f}" for m in ratio_cols]
+                rows.append((base + [fp[m] for m in methods] + ratios_, base + [fm[m] for m in methods] + ratios_))
                 csv_rows += [[name, kind, v, rad, int(region.sum()), m, f"{vals[m]:.6e}", f"{r[m]['seconds']:.3f}"]
-                             for m in REGION_METHODS]
+                             for m in methods]
     write_csv(IMG / "regions.csv", ["mesh", "centre", "vertex", "radius_fraction_of_diagonal", "region_vertices",
                                     "method", "rmse", "seconds"], csv_rows)
-    header = ["mesh", "centre", "radius", "region vertices"] + [TABLE_METHODS[m][0] for m in REGION_METHODS] + \
-        ["sparse / thin_plate", "sparse_smooth / thin_plate"]
+    header = ["mesh", "centre", "radius", "region vertices"] + [TABLE_METHODS[m][0] for m in methods] + \
+        [f"{m} / thin_plate" for m in ratio_cols]
     show("Damaged regions (geodesic balls; RMSE over the region, unit cube; * = best)", header, [r[0] for r in rows])
-    for m, label in (("sparse", "`sparse` (l1)"), ("sparse_smooth", "`sparse_smooth`")):
+    labels = {"joint": "`joint` (the default)", "sparse": "`sparse` (l1)", "sparse_smooth": "`sparse_smooth`"}
+    for m, label in ((m, labels[m]) for m in wins):
         beat = [f"{a} {b} {100 * c:.0f} % ({q:.2f}×)" for a, b, c, ok, q in wins[m] if ok]
         lose = [f"{a} {b} {100 * c:.0f} % ({q:.2f}×)" for a, b, c, ok, q in wins[m] if not ok]
-        notes.append(f"{label} beats the best smoothing baseline (thin_plate, lsm, harmonic) in {len(beat)} of "
+        if m == "joint":
+            need = min(8, len(wins[m]))
+            notes.append(f"Target \"the default at or below the best smoothing baseline in at least {need} of "
+                         f"{len(wins[m])} regions\": {'met' if len(beat) >= need else 'missed'} ({len(beat)}).")
+        notes.append(f"{label} is at or below the best smoothing baseline (thin_plate, lsm, harmonic) in {len(beat)} of "
                      f"{len(wins[m])} regions" + (f": {', '.join(beat)}" if beat else "")
                      + (f"; it does not in {', '.join(lose)}" if lose else "") + " (ratio = its RMSE / the best "
                      "smoothing baseline's).")
@@ -728,12 +810,14 @@ def cut_disk(mesh, centre: int, radius: float):
     return cut, kept, np.flatnonzero(~used), int(drop.sum())
 
 
-def hole_filling(bench: Bench, meshes: Meshes, names, radii, bunny_sparse: bool, bunny_eig: int):
+def hole_filling(bench: Bench, meshes: Meshes, names, radii, bunny_sparse: bool, bunny_eig: int,
+                 with_sparse: bool = False):
     from specframe.mesh.metrics import point_surface_distance
     from specframe_inpainting.holes import fill_holes
     from specframe_inpainting.inpaint import unit_cube_side
 
-    methods = ("liepa+sparse", "liepa+sparse_smooth", "liepa+thin_plate", "liepa flat", "cgal fair")
+    methods = ("liepa+fair", "liepa+joint") + (("liepa+sparse", "liepa+sparse_smooth") if with_sparse else ()) + \
+        ("liepa+thin_plate", "liepa flat", "cgal fair")
     rows, csv_rows, centres = [], [], []
     splits: dict = {}
     summary: dict = {m: [] for m in methods}
@@ -762,12 +846,20 @@ def hole_filling(bench: Bench, meshes: Meshes, names, radii, bunny_sparse: bool,
             res["liepa flat"] = (flat, liepa.seconds, int(new.sum()), ok_l)
             if new.any():
                 truth = None
-                r = bench.mod.inpaint(liepa.mesh, ~new, method="sparse", cache=bench.cache)
+                sparse_dec = float("nan")
+                if with_sparse:
+                    r = bench.mod.inpaint(liepa.mesh, ~new, method="sparse", mode="global", cache=bench.cache)
+                    bench.calls += 1
+                    res["liepa+sparse"] = (np.asarray(r.vertices)[new], liepa.seconds + r.report.seconds, int(new.sum()),
+                                           ok_l)
+                    est, _, extra = bench.sparse_smooth_from(liepa.mesh, ~new, truth, r)
+                    res["liepa+sparse_smooth"] = (est[new], liepa.seconds + r.report.seconds + extra, int(new.sum()), ok_l)
+                    sparse_dec = r.report.seconds_by_stage.get("decomposition", float("nan"))
+                fa = bench.mod._fair(liepa, None)
+                res["liepa+fair"] = (np.asarray(fa.mesh.vertices)[new], liepa.seconds + fa.estimate.seconds, int(new.sum()), ok_l)
+                j = bench.mod.inpaint(liepa.mesh, ~new, method="joint", mode="local", cache=bench.cache)
                 bench.calls += 1
-                res["liepa+sparse"] = (np.asarray(r.vertices)[new], liepa.seconds + r.report.seconds, int(new.sum()), ok_l)
-                est, _, extra = bench.sparse_smooth_from(liepa.mesh, ~new, truth, r)
-                res["liepa+sparse_smooth"] = (est[new], liepa.seconds + r.report.seconds + extra, int(new.sum()), ok_l)
-                sparse_dec = r.report.seconds_by_stage.get("decomposition", float("nan"))
+                res["liepa+joint"] = (np.asarray(j.vertices)[new], liepa.seconds + j.report.seconds, int(new.sum()), ok_l)
                 t = bench.mod.inpaint(liepa.mesh, ~new, method="thin_plate", cache=bench.cache)
                 res["liepa+thin_plate"] = (np.asarray(t.vertices)[new], liepa.seconds + t.report.seconds, int(new.sum()), ok_l)
             else:
@@ -794,14 +886,18 @@ def hole_filling(bench: Bench, meshes: Meshes, names, radii, bunny_sparse: bool,
             fp, fm = mark_best(rms, True), mark_best(rms, False)
             base = [name, f"{kind} (v {centre})", f"{100 * rad:.0f} %", f"{len(removed):,}", str(len(loops)),
                     f"{res['liepa flat'][2]} / {res['cgal fair'][2]}"]
-            secs = [fmt_s(res[m][1]) if m in res else DASH for m in ("liepa+sparse", "liepa+thin_plate", "cgal fair")]
+            timed = [m for m in ("liepa+fair", "liepa+joint", "liepa+sparse", "liepa+thin_plate", "cgal fair")
+                     if m in methods]
+            secs = [fmt_s(res[m][1]) if m in res else DASH for m in timed]
             checks = ("ok" if res["liepa flat"][3] else "FAILED") + " / " + ("ok" if res["cgal fair"][3] else "FAILED")
-            rows.append((base + [fp[m] for m in methods] + secs + [fmt_s(sparse_dec), checks],
-                         base + [fm[m] for m in methods] + secs + [fmt_s(sparse_dec), checks]))
+            extra_cols = [fmt_s(sparse_dec)] if with_sparse else []
+            rows.append((base + [fp[m] for m in methods] + secs + extra_cols + [checks],
+                         base + [fm[m] for m in methods] + secs + extra_cols + [checks]))
     write_csv(IMG / "holes.csv", ["mesh", "centre", "vertex", "radius_fraction_of_diagonal", "removed_vertices", "method",
                                   "new_vertices", "rms_distance", "max_distance", "seconds", "checks_ok"], csv_rows)
     header = ["mesh", "centre", "radius", "removed vertices", "loops", "new vertices (Liepa / CGAL)"] + list(methods) + \
-        ["s: Liepa+sparse", "s: Liepa+thin_plate", "s: CGAL", "of which decomposition s", "checks (Liepa / CGAL)"]
+        [f"s: {m}" for m in ("liepa+fair", "liepa+joint", "liepa+sparse", "liepa+thin_plate", "cgal fair") if m in methods] + \
+        (["sparse: of which decomposition s"] if with_sparse else []) + ["checks (Liepa / CGAL)"]
     show("Hole filling (RMS distance of the inserted vertices to the original surface, unit cube; * = best)",
          header, [r[0] for r in rows])
     means = {m: float(np.nanmean(v)) if v else float("nan") for m, v in summary.items()}
@@ -818,6 +914,9 @@ def hole_filling(bench: Bench, meshes: Meshes, names, radii, bunny_sparse: bool,
     note = ("Mean RMS distance over the cut holes: " + ", ".join(f"{m} {fmt_e(v)}" for m, v in means.items())
             + "; closest to the original surface per hole: "
             + "; ".join(f"{m} {c}" for m, c in sorted(best_counts.items(), key=lambda kv: -kv[1])) + ".")
+    target = ("met" if means["liepa+fair"] <= means["cgal fair"] else "missed")
+    note += (f" Target \"the default fill (Liepa + fair) at or below CGAL's triangulate_refine_and_fair_hole in mean "
+             f"RMS distance\": {target} ({fmt_e(means['liepa+fair'])} against {fmt_e(means['cgal fair'])}).")
     log(note)
 
     # --- the real holes of the Stanford bunny ---
@@ -833,7 +932,11 @@ def hole_filling(bench: Bench, meshes: Meshes, names, radii, bunny_sparse: bool,
                     "split into one vertex per fan before cutting (same surface; the split copy is appended). "
                     for k, v in splits.items())
           + "A hole with no inserted vertex (a small loop triangulated as it is) "
-          "has no error (—). Filled by: **Liepa+sparse** — `fill_holes(method="
+          "has no error (—). Filled by: **Liepa+fair** — what `specframe fill-holes` does by default "
+          "(`fill_and_inpaint(method=\"fair\")`): Liepa's triangulation and refinement, then the cotangent "
+          "bi-Laplacian fairing of the inserted vertices, the weights those of the refined patch, recomputed on the "
+          "result 3 times; **Liepa+joint** — the same patches, then `inpaint(method=\"joint\", mode=\"local\")` "
+          "of the inserted vertices (one patch per hole, its own MHB and cross-validation); **Liepa+sparse** (with `--with-sparse`) — `fill_holes(method="
           "\"liepa\")` (triangulation and refinement, no fairing) then `inpaint(method=\"sparse\")` of the inserted "
           "vertices with all original vertices known (what `specframe fill-holes --method sparse` does; the "
           "eigenbasis of the filled mesh is computed for each hole, included in its seconds); **Liepa+sparse_smooth**; "
@@ -870,10 +973,23 @@ def stanford_bunny(bench: Bench, with_sparse: bool, n_eig: int):
     outs = {}
     tp = bench.mod.inpaint(liepa.mesh, ~new, method="thin_plate", cache=bench.cache)
     outs["Liepa+thin_plate"] = (liepa.seconds + tp.report.seconds, np.asarray(tp.vertices)[new])
+    t0 = time.perf_counter()
+    default = bench.mod.fill_and_inpaint(mesh, max_edges=500)  # what specframe fill-holes does
+    fair_s = time.perf_counter() - t0
+    outs["Liepa+fair"] = (fair_s, np.asarray(default.mesh.vertices)[default.fill.new_vertices])
+    t0 = time.perf_counter()
+    joint = bench.mod.fill_and_inpaint(mesh, method="joint", max_edges=500, cache=bench.cache)
+    joint_s = time.perf_counter() - t0
+    bench.calls += 2
+    outs["Liepa+joint"] = (joint_s, np.asarray(joint.mesh.vertices)[joint.fill.new_vertices])
+    joint_detail = (f"{joint.estimate.n_patches} patches, decomposition "
+                    f"{joint.estimate.seconds_by_stage.get('decomposition', float('nan')):.1f} s, fits "
+                    f"{joint.estimate.seconds_by_stage.get('solve', float('nan')):.1f} s; "
+                    f"{len(joint.fill.filled)} holes filled, checks {'ok' if joint.fill.checks.get('ok') else 'FAILED'}")
     if with_sparse:
         k = n_eig or n_eigenvectors(liepa.mesh.n_vertices)
         log(f"  Liepa + sparse on {liepa.mesh.n_vertices:,} vertices ({k} eigenvectors) ...")
-        sp_ = bench.mod.inpaint(liepa.mesh, ~new, method="sparse", cache=bench.cache,
+        sp_ = bench.mod.inpaint(liepa.mesh, ~new, method="sparse", mode="global", cache=bench.cache,
                                 dictionary_params={"n_eigenvectors": k})
         bench.calls += 1
         st = sp_.report.seconds_by_stage
@@ -886,7 +1002,7 @@ def stanford_bunny(bench: Bench, with_sparse: bool, n_eig: int):
                             "try on the file as loaded, isolated vertices kept, had not finished after 11 minutes); "
                             "`--bunny-eigenvectors 0` runs it"))
     else:
-        sparse_detail = "not run (`--quick`)"
+        sparse_detail = "not run (`--bunny-sparse` runs it)"
     bench.cache.clear()
     header = ["method", "holes filled", "hole sizes (boundary edges)", "left open", "failed", "new vertices",
               "new faces", "checks", "seconds"]
@@ -903,6 +1019,16 @@ def stanford_bunny(bench: Bench, with_sparse: bool, n_eig: int):
                      f"{int(fr.new_vertices.sum()):,}", f"{int(fr.new_faces.sum()):,}", checks, fmt_s(fr.seconds)])
     show("stanford-bunny.obj: the real holes (max_edges=500)", header, rows)
     lines = [f"Liepa+thin_plate: {outs['Liepa+thin_plate'][0]:.2f} s in all (fill + inpaint)."]
+    dj = np.linalg.norm(outs["Liepa+joint"][1] - outs["Liepa+thin_plate"][1], axis=1) / side
+    df = np.linalg.norm(outs["Liepa+fair"][1] - outs["Liepa+thin_plate"][1], axis=1) / side
+    lines.append(f"Liepa+fair (the default `fill_and_inpaint(mesh, max_edges=500)`, as `specframe fill-holes`): "
+                 f"{outs['Liepa+fair'][0]:.1f} s in all (fill + fairing, {len(default.fill.filled)} holes filled, checks "
+                 f"{'ok' if default.fill.checks.get('ok') else 'FAILED'}); target ≤ 60 s: "
+                 f"{'met' if outs['Liepa+fair'][0] <= 60 else 'missed'}; its inserted vertices differ from "
+                 f"Liepa+thin_plate's by {np.sqrt(np.mean(df * df)):.2e} RMS (unit cube).")
+    lines.append(f"Liepa+joint (`--method joint`, local patches on the 35k-vertex mesh): {outs['Liepa+joint'][0]:.1f} s "
+                 f"in all ({joint_detail}); ≤ 60 s: {'met' if outs['Liepa+joint'][0] <= 60 else 'missed'}; its inserted "
+                 f"vertices differ from Liepa+thin_plate's by {np.sqrt(np.mean(dj * dj)):.2e} RMS (unit cube).")
     if "Liepa+sparse" in outs:
         d = np.linalg.norm(outs["Liepa+sparse"][1] - outs["Liepa+thin_plate"][1], axis=1) / side
         lines.append(f"Liepa+sparse: {outs['Liepa+sparse'][0]:.1f} s in all ({sparse_detail}); its inserted vertices "
@@ -946,6 +1072,11 @@ def main(argv=None) -> int:
     ap.add_argument("--bunny-eigenvectors", type=int, default=BUNNY_EIGENVECTORS, metavar="K",
                     help=f"MHB size for Liepa + sparse on the Stanford bunny (default {BUNNY_EIGENVECTORS}; 0: the "
                          "inpaint default, 30 %% of n capped at 2000 — far too slow for the time budget here)")
+    ap.add_argument("--with-sparse", action="store_true",
+                    help="also run sparse and sparse_smooth in the regions and hole tables (Table 4.1 always has "
+                         "them; several minutes more)")
+    ap.add_argument("--bunny-sparse", action="store_true",
+                    help="also fill the Stanford bunny's holes with Liepa + sparse (about 45 s more)")
     ap.add_argument("--out", type=Path, metavar="DIR",
                     help=f"folder of the figures and CSVs (default docs/img/inpainting; with --quick and no "
                          f"--markdown: {QUICK_IMG})")
@@ -968,7 +1099,7 @@ def main(argv=None) -> int:
                    check="cow")
     else:
         cfg = dict(table=TABLE_MESHES, seeds=SEEDS, ratios=RATIOS, curve=CURVE_MESHES, curve_ratios=CURVE_RATIOS,
-                   regions=REGION_MESHES, radii=RADII, holes=HOLE_MESHES, hole_radii=RADII, bunny_sparse=True,
+                   regions=REGION_MESHES, radii=RADII, holes=HOLE_MESHES, hole_radii=RADII, bunny_sparse=args.bunny_sparse,
                    check="bunny-small")
     IMG.mkdir(parents=True, exist_ok=True)
     bench = Bench()
@@ -977,6 +1108,10 @@ def main(argv=None) -> int:
 
     log("\n== 1. Table 4.1 ==")
     results, info, md1, notes1 = table_41(bench, meshes, cfg["table"], cfg["ratios"], cfg["seeds"], cfg["check"])
+    log("\n== 1b. lasso solvers ==")
+    md1b, notes1b = solver_timing(bench, meshes)
+    md1 = md1 + "\n" + md1b
+    notes1 = notes1 + notes1b
     stamps["Table 4.1"] = time.perf_counter() - t0
     log(f"[{stamps['Table 4.1'] / 60:.1f} min]")
     log("\n== 2. RMSE against the missing ratio ==")
@@ -984,13 +1119,14 @@ def main(argv=None) -> int:
     stamps["curves"] = time.perf_counter() - t0
     log(f"[{stamps['curves'] / 60:.1f} min]")
     log("\n== 3. Damaged regions ==")
-    md3, notes3 = regions(bench, meshes, cfg["regions"], cfg["radii"])
+    md3, notes3 = regions(bench, meshes, cfg["regions"], cfg["radii"],
+                          REGION_METHODS_SPARSE if args.with_sparse else REGION_METHODS)
     stamps["regions"] = time.perf_counter() - t0
     log(f"[{stamps['regions'] / 60:.1f} min]")
     bench.cache.clear()
     log("\n== 4. Hole filling ==")
     md4, notes4 = hole_filling(bench, meshes, cfg["holes"], cfg["hole_radii"], cfg["bunny_sparse"],
-                               args.bunny_eigenvectors)
+                               args.bunny_eigenvectors, with_sparse=args.with_sparse)
     stamps["holes"] = time.perf_counter() - t0
     minutes = stamps["holes"] / 60
 

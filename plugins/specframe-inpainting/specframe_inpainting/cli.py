@@ -51,11 +51,13 @@ EPILOG_HOLES = """examples:
   specframe fill-holes scan.ply --max-hole-edges 200 --keep-longest -o filled.ply
   specframe fill-holes mesh.obj --method cgal -o cgal.obj        # CGAL's refine-and-fair (pip install cgal)
 
-methods: joint (default: Liepa triangulation and refinement, then the inserted vertices by the joint
-recovery with the original vertices known, on a local patch per hole), sparse (the dissertation's
-sparse recovery), sparse_smooth, thin_plate (the same patches, bi-Laplacian fairing), cgal (CGAL's
-triangulate_refine_and_fair_hole, cotangent fairing: the closest to the original surface measured on
-cut disks; needs pip install cgal and a manifold mesh). Every filled hole is checked: no boundary edge left, manifold,
+methods (what each is best at, docs/benchmarks.md#inpainting):
+  fair (default)  Liepa triangulation and refinement, then cotangent bi-Laplacian fairing of the inserted
+                  vertices (weights of the refined patch, recomputed 3 times): the closest to the original
+                  surface measured on cut disks; pure Python, any mesh
+  cgal            CGAL's triangulate_refine_and_fair_hole (pip install cgal; manifold meshes only)
+  joint           the same patches, the inserted vertices by the joint recovery (one local patch per hole)
+  sparse          the dissertation's sparse recovery; sparse_smooth; thin_plate (uniform bi-Laplacian) Every filled hole is checked: no boundary edge left, manifold,
 no self-intersection; a hole that fails is reported with its size and place and left open."""
 
 
@@ -340,8 +342,13 @@ def specframe_add_commands(subparsers) -> None:
     p.add_argument("--max-hole-edges", type=int, default=None, help="leave loops with more edges open (3 or more)")
     p.add_argument("--keep-longest", action="store_true", help="leave the longest loop open (an intended boundary)")
     _add_pipeline_options(p)
-    p.set_defaults(handler=cmd_fill_holes, method="joint")
+    from specframe_inpainting.inpaint import DEFAULT_FILL_METHOD, FILL_METHODS
+
+    p.set_defaults(handler=cmd_fill_holes, method=DEFAULT_FILL_METHOD)
     for action in p._actions:  # fill-holes has its own method choices
         if action.dest == "method":
-            action.choices = ["joint", "sparse", "sparse_smooth", "thin_plate", "cgal"]
-            action.help = "joint (default), sparse, sparse_smooth, thin_plate or cgal (CGAL's refine and fair)"
+            action.choices = list(FILL_METHODS)
+            action.default = DEFAULT_FILL_METHOD
+            action.help = (f"{DEFAULT_FILL_METHOD} (default: cotangent fairing of the refined patches), cgal (CGAL's "
+                           "refine and fair), or an inpainting method for the inserted vertices: "
+                           + ", ".join(m for m in FILL_METHODS if m not in ("fair", "cgal")))

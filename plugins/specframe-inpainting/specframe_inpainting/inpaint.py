@@ -431,28 +431,65 @@ class FilledMesh:
         return out
 
 
-def fill_and_inpaint(mesh: Mesh, *, method: str = DEFAULT_METHOD, max_edges: int | None = None,
+#: The hole-filling methods of :func:`fill_and_inpaint`: ``fair`` and ``cgal`` place the inserted vertices
+#: themselves, the others are :data:`METHODS` run on the filled mesh.
+FILL_METHODS = ("fair", "cgal") + METHODS
+#: The default of :func:`fill_and_inpaint` and ``specframe fill-holes`` (the best measured on cut disks).
+DEFAULT_FILL_METHOD = "fair"
+#: Rounds of the cotangent fairing: each recomputes the cotangent weights on the previous round's patch.
+FAIR_ROUNDS = 3
+
+
+def fill_and_inpaint(mesh: Mesh, *, method: str = DEFAULT_FILL_METHOD, max_edges: int | None = None,
                      keep_longest: bool = False, **inpaint_options) -> FilledMesh:
     """Algorithm 2 of the method: find the holes, triangulate and refine them (Liepa), then estimate
-    the inserted vertices by ``inpaint`` with every original vertex known.
+    the inserted vertices with every original vertex known.
 
-    ``method``: ``"joint"`` (default), ``"sparse"``, ``"sparse_smooth"``, ``"thin_plate"``, ``"lsm"``,
-    ``"harmonic"`` (the estimate of the inserted vertices), or ``"cgal"`` (CGAL's
-    ``triangulate_refine_and_fair_hole``, which places them itself). ``inpaint_options`` go to
-    :func:`inpaint` (dictionary, solver, mode, progress, ...); the dictionary methods default to
-    ``mode="local"`` here (one patch per hole: the cost grows with the holes, not with the mesh).
+    ``method``:
+
+    * ``"fair"`` (default) — cotangent bi-Laplacian fairing of Liepa's refined patches
+      (Botsch & Kobbelt's ``Δ²x = 0`` at the inserted vertices, ``Δ = M⁻¹W`` the cotangent Laplacian):
+      the weights are those of the refined patch (the inserted vertices' positions from the refinement,
+      an initial surface, not unknown data), recomputed on the result :data:`FAIR_ROUNDS` times
+      (:func:`specframe_inpainting.baselines.thin_plate_interpolation` with ``laplacian="cotangent"``);
+    * ``"cgal"`` — CGAL's ``triangulate_refine_and_fair_hole``, which places them itself;
+    * one of :data:`METHODS` (``"joint"``, ``"sparse"``, ``"thin_plate"``, …) — :func:`inpaint` of the
+      inserted vertices; the dictionary methods default to ``mode="local"`` here (one patch per hole:
+      the cost grows with the holes, not with the mesh).
+
+    ``inpaint_options`` go to :func:`inpaint` (dictionary, solver, mode, progress, ...).
     """
     from specframe_inpainting.holes import fill_holes
 
-    if method != "cgal" and method not in METHODS:
-        raise ParameterError(f"unknown hole-filling method {method!r}; choose cgal or one of {', '.join(METHODS)}")
+    if method not in FILL_METHODS:
+        raise ParameterError(f"unknown hole-filling method {method!r}; choose one of {', '.join(FILL_METHODS)}"
+                             + did_you_mean(method, FILL_METHODS))
     filled = fill_holes(mesh, method="cgal" if method == "cgal" else "liepa", max_edges=max_edges,
                         keep_longest=keep_longest, fair=method == "cgal")
+    progress = inpaint_options.get("progress")
     if method == "cgal" or not filled.new_vertices.any():
-        if inpaint_options.get("progress") is not None:
-            inpaint_options["progress"](1, 1)
+        if progress is not None:
+            progress(1, 1)
         return FilledMesh(filled.mesh, filled, None)
+    if method == "fair":
+        return _fair(filled, progress)
     if method in DICTIONARY_METHODS:  # each hole is a damaged region: its own patch and dictionary
         inpaint_options.setdefault("mode", "local")
     result = inpaint(filled.mesh, ~filled.new_vertices, method=method, **inpaint_options)
     return FilledMesh(result.result_mesh, filled, result.report)
+
+
+def _fair(filled, progress) -> FilledMesh:
+    from specframe_inpainting.baselines import thin_plate_interpolation
+
+    t0 = time.perf_counter()
+    m, new = filled.mesh, filled.new_vertices
+    X = np.asarray(m.vertices, dtype=np.float64)
+    for step in range(FAIR_ROUNDS):
+        X = thin_plate_interpolation(m.faces, m.n_vertices, ~new, X, laplacian="cotangent", positions_hint=X)
+        if progress is not None:
+            progress(step + 1, FAIR_ROUNDS)
+    report = InpaintReport("fair", m.n_vertices, int(new.sum()), int((~new).sum()))
+    report.seconds = time.perf_counter() - t0
+    report.seconds_by_stage = {"solve": report.seconds}
+    return FilledMesh(Mesh(X, m.faces, source=m.source), filled, report)

@@ -24,7 +24,10 @@ Parameters by cross-validation on the known vertices only: ``folds`` disjoint se
 of the known vertices, shaped like the damage (random vertices for scattered damage, blobs the size
 of the unknown regions for holes: :func:`held_back_sets`), are held back in turn; every candidate ``(λ₂, ρ)`` of the grid (and
 the thin-plate candidate) is fitted on the rest and scored by its mean squared error on the held-back
-ones; the best mean over the folds is refitted on all known vertices. No unknown position is read:
+ones; the best mean over the folds is refitted on all known vertices — a dictionary candidate only
+when it beats thin-plate by more than :data:`SIGNIFICANCE` standard errors of the paired per-vertex
+differences (otherwise the estimate is the thin-plate interpolation: the dictionary must earn its
+place on the held-back vertices). No unknown position is read:
 ``XK`` holds the known rows only.
 """
 
@@ -41,6 +44,14 @@ from specframe.errors import ParameterError, ResourceLimitError
 LAMBDA2_GRID = (1e-3, 1e-1)
 #: ... and of the l1 ratio ``ρ`` (``λ₁ = ρ · λ₁,max``; 0 is the ridge).
 RATIO_GRID = (0.0, 1e-2)
+#: Damage is scattered when fewer than this fraction of its unknown vertices lie two or more edges from
+#: every known vertex (random missing vertices: ~2 % at 50 % missing on a valence-6 mesh; holes: most).
+SCATTERED_DEEP = 0.15
+#: A dictionary candidate replaces thin-plate only when its mean held-back error is lower by more than
+#: this many standard errors of the paired per-vertex differences (a one-sided test at about 2.5 %).
+SIGNIFICANCE = 2.0
+#: Known vertices this close (edges) to the boundary of the mesh or patch are never held back.
+RIM_HOPS = 2
 #: Cross-validation folds and the fraction of the known vertices each holds back.
 FOLDS, HOLDOUT = 3, 0.1
 #: The largest dictionary (atoms) whose ``m × m`` quadratic form is formed.
@@ -209,8 +220,13 @@ def joint_estimate(faces, n: int, known: np.ndarray, XK: np.ndarray, Phi: np.nda
         l2s = (float(lambda2),) if lambda2 is not None else tuple(lambda2_grid)
         rhos = (float(ratio),) if ratio is not None else tuple(ratio_grid)
         cands = [None] + [(a, r) for a in l2s for r in rhos]
-        scores = _cross_validate(problem, known, XK, cands, folds, holdout, seed)
+        errors = _cross_validate(problem, known, XK, cands, folds, holdout, seed)
+        scores = [float(e.mean()) for e in errors]
         best = min(range(len(cands)), key=lambda i: scores[i])
+        if cands[0] is None and best != 0:  # the dictionary must beat thin-plate by more than the noise
+            d = errors[0] - errors[best]
+            if d.mean() <= SIGNIFICANCE * d.std(ddof=1) / np.sqrt(max(d.size, 2)):
+                best = 0
         choice = JointChoice(*(cands[best] if cands[best] is not None else (None, None)),
                              scores={_key(c): float(s) for c, s in zip(cands, scores)})
         cands = [cands[best]]
@@ -224,29 +240,41 @@ def joint_estimate(faces, n: int, known: np.ndarray, XK: np.ndarray, Phi: np.nda
 def held_back_sets(faces, n: int, known: np.ndarray, folds: int, holdout: float, seed: int) -> list[np.ndarray]:
     """``folds`` disjoint sets of known vertex ids, each ``holdout`` of the known vertices, shaped like the damage.
 
-    The damage's typical piece is ``s = Σ|C|² / Σ|C|`` vertices (the size of the unknown component a
-    random unknown vertex lies in). With ``s < 2`` (scattered vertices) the sets are random known
-    vertices; otherwise they are made of blobs of up to ``s`` known vertices (breadth-first from random
-    known seeds over the known vertices), so that a hole is scored by held-back holes. Only the mask
-    ``known`` and the connectivity are read.
+    Scattered damage — fewer than :data:`SCATTERED_DEEP` of the unknown vertices are two or more edges
+    from every known vertex (random missing vertices, even at 50 %, where they touch each other) — gets
+    random known vertices. Holes get blobs of up to ``s = Σ|C|² / Σ|C|`` known vertices (the size of the
+    unknown component a random unknown vertex lies in; breadth-first from random known seeds over the
+    known vertices), so that a hole is scored by held-back holes. Known vertices within
+    :data:`RIM_HOPS` edges of the mesh's boundary (a local patch's rim, where the interpolation is an
+    extrapolation that no estimated vertex faces) are not held back. Only the mask ``known`` and the
+    connectivity are read.
     """
     from scipy.sparse.csgraph import connected_components
 
-    from specframe_inpainting.local import adjacency
+    from specframe_inpainting.local import _hops_to, adjacency
+
+    from specframe.mesh.topology import unique_edges
 
     A = adjacency(faces, n)
-    K = np.flatnonzero(known)
+    edges, counts = unique_edges(np.asarray(faces, dtype=np.int64))
+    rim = np.zeros(n, dtype=bool)
+    rim[edges[counts == 1].ravel()] = True
+    rim = _hops_to(A, np.flatnonzero(rim)) <= RIM_HOPS if rim.any() else rim
     U = np.flatnonzero(~known)
+    K = np.flatnonzero(known & ~rim)
+    if K.size < 10 * folds:  # a thin patch: all its known vertices are eligible
+        K = np.flatnonzero(known)
     size = max(1, int(round(holdout * K.size)))
     if folds * size >= K.size:
         size = max(1, (K.size - 1) // (folds + 1))
     rng = np.random.default_rng(seed)
-    piece = 1.0
+    piece, deep = 1.0, 0.0
     if U.size:
         _, comp = connected_components(A[U][:, U], directed=False)
         counts = np.bincount(comp).astype(np.float64)
         piece = float((counts ** 2).sum() / counts.sum())
-    if piece < 2:
+        deep = float(np.mean(_hops_to(A, K)[U] >= 2))
+    if deep < SCATTERED_DEEP or piece < 2:
         order = rng.permutation(K.size)
         return [np.sort(K[order[f * size:(f + 1) * size]]) for f in range(folds)]
     blob = int(min(round(piece), size))
@@ -272,13 +300,13 @@ def held_back_sets(faces, n: int, known: np.ndarray, folds: int, holdout: float,
     return sets
 
 
-def _cross_validate(problem: JointProblem, known, XK, cands, folds: int, holdout: float, seed: int) -> list[float]:
-    """Mean squared held-back error of each candidate over the folds (module doc)."""
+def _cross_validate(problem: JointProblem, known, XK, cands, folds: int, holdout: float, seed: int) -> list[np.ndarray]:
+    """The squared error of each candidate at every held-back vertex of every fold (module doc)."""
     K = np.flatnonzero(known)
     position = np.full(known.size, -1, dtype=np.int64)
     position[K] = np.arange(K.size)
     G_all = gram(problem.Phi[K])
-    totals = np.zeros(len(cands))
+    errors: list[list[np.ndarray]] = [[] for _ in cands]
     for held_ids in held_back_sets(problem.faces, problem.n, known, folds, holdout, seed):
         held = position[held_ids]
         keep = np.ones(K.size, dtype=bool)
@@ -288,5 +316,5 @@ def _cross_validate(problem: JointProblem, known, XK, cands, folds: int, holdout
         G = G_all - gram(problem.Phi[K[held]])
         fits, _ = problem.fit(sub, XK[keep], cands, G=G)
         for i, X in enumerate(fits):
-            totals[i] += float(np.mean(np.sum((X[K[held]] - XK[held]) ** 2, axis=1)))
-    return list(totals / folds)
+            errors[i].append(np.sum((X[K[held]] - XK[held]) ** 2, axis=1))
+    return [np.concatenate(e) for e in errors]

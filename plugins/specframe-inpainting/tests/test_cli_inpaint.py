@@ -50,7 +50,7 @@ def test_repair_a_ball(tmp_path, capsys):
     assert "ball:VERTEX:RADIUS" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("method", ["sparse", "thin_plate", "cgal"])
+@pytest.mark.parametrize("method", [None, "joint", "sparse", "thin_plate", "cgal"])
 def test_fill_holes_closes_them(tmp_path, capsys, method):
     sphere = shapes.icosphere(3)
     centre = sphere.vertices[0]
@@ -58,7 +58,7 @@ def test_fill_holes_closes_them(tmp_path, capsys, method):
     holed = tmp_path / "holed.obj"
     Mesh(sphere.vertices, sphere.faces[keep]).save(holed)
     out = tmp_path / "filled.obj"
-    assert main(["fill-holes", str(holed), "-o", str(out), "--method", method]) == 0
+    assert main(["fill-holes", str(holed), "-o", str(out)] + (["--method", method] if method else [])) == 0
     assert "filled 1 holes" in capsys.readouterr().out
     filled = Mesh.load(out)
     assert filled.is_closed

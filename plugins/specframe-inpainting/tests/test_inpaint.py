@@ -105,7 +105,7 @@ def test_fill_and_inpaint_closes_a_hole_and_estimates_the_inserted_vertices():
     sphere = shapes.icosphere(3)
     keep = np.linalg.norm(sphere.vertices[sphere.faces].mean(axis=1) - sphere.vertices[0], axis=1) > 0.35
     holed = Mesh(sphere.vertices, sphere.faces[keep])
-    for method in ("sparse", "thin_plate"):
+    for method in ("fair", "joint", "sparse", "thin_plate"):
         out = fill_and_inpaint(holed, method=method)
         assert out.mesh.is_closed and len(out.fill.filled) == 1 and not out.fill.failed
         new = out.fill.new_vertices

@@ -24,8 +24,10 @@ def basis(bumpy):
     return Shape(Mesh(np.zeros((bumpy.n_vertices, 3)), bumpy.faces), cache=False).eigenbasis(190, "graph")
 
 
-def test_the_default_method_is_joint():
-    assert DEFAULT_METHOD == "joint"
+def test_the_defaults_are_the_best_measured_methods():
+    from specframe_inpainting.inpaint import DEFAULT_FILL_METHOD
+
+    assert DEFAULT_METHOD == "joint" and DEFAULT_FILL_METHOD == "fair"
 
 
 @pytest.mark.parametrize("ratio, reweight", [(0.0, 0), (1e-2, 0), (3e-2, 2)])
@@ -113,9 +115,12 @@ def test_patches_cover_every_unknown_vertex_once_and_grow_with_the_damage():
     assert len(patches) > 1
 
 
-def test_five_holes_of_a_sphere_are_filled_close_to_the_sphere():
-    """A unit icosphere with five disjoint disks of faces removed: the inserted vertices of the joint
-    fill lie within 1 % of the radius of the sphere (RMS), the cut boundary is closed."""
+@pytest.mark.parametrize("method, tolerance", [("fair", 1e-3), ("joint", 1e-2)])
+def test_five_holes_of_a_sphere_are_filled_close_to_the_sphere(method, tolerance):
+    """A unit icosphere (2,562 vertices) with five disjoint disks of faces removed (chord radius 0.3, a
+    cap 0.046 deep): the inserted vertices lie within ``tolerance`` of the sphere (RMS of the radial
+    error, radius 1): 0.1 % for the default cotangent fairing, 1 % for the joint recovery (the
+    thin-plate interpolation alone: 0.35 %; a flat patch: 1.8 %)."""
     sphere = shapes.icosphere(4)
     V, F = sphere.vertices, sphere.faces
     V = V / np.linalg.norm(V, axis=1, keepdims=True)
@@ -129,10 +134,11 @@ def test_five_holes_of_a_sphere_are_filled_close_to_the_sphere():
     index = np.full(len(V), -1)
     index[used] = np.arange(used.size)
     cut = Mesh(V[used], index[F[keep]])
-    out = fill_and_inpaint(cut, method="joint")
+    out = fill_and_inpaint(cut, method=method)
     assert len(out.fill.filled) == 5 and not out.fill.failed and out.fill.checks["ok"]
     new = out.mesh.vertices[out.fill.new_vertices]
     assert new.shape[0] > 20
     radial = np.linalg.norm(new, axis=1) - 1.0
-    assert np.sqrt(np.mean(radial ** 2)) < 0.01
-    assert out.estimate.mode == "local" and out.estimate.n_patches == 5
+    assert np.sqrt(np.mean(radial ** 2)) < tolerance
+    if method == "joint":
+        assert out.estimate.mode == "local" and out.estimate.n_patches == 5

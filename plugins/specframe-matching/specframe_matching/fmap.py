@@ -166,7 +166,9 @@ def orientation_ops(spectrum: Spectrum, descr: Descriptors, k: int, reversing: b
     grad_phi = face_grad(phi)                                # (f, k, 3)
 
     def op_of(rotated):                                      # (f, c, 3) → (c, k, k)
-        return np.einsum("fi,fcx,fjx->cij", left, rotated, grad_phi, optimize=True)
+        inner = np.einsum("fcx,fjx->fcj", rotated, grad_phi)          # ⟨n × ∇d, ∇φ_j⟩ per face
+        c = rotated.shape[1]
+        return (left.T @ inner.reshape(inner.shape[0], c * k)).reshape(k, c, k).transpose(1, 0, 2)
 
     ops = [op_of(np.cross(normals[:, None, :], face_grad(descr.dense)))] if descr.dense.shape[1] else []
     if descr.spectral.shape[1]:

@@ -4,14 +4,15 @@ The collection (written under a work folder, never into the repository): 10 clas
 10,000 vertices. Each class is one base brought to ~10k vertices — decimated when larger (horse,
 stanford-bunny), one or two Loop subdivisions then quadric decimation when smaller (homer, fandisk, cow,
 teapot, spot, bunny-small), as it is (rocker-arm, 10,044) — or, for ``camel``, the ten camel-gallop poses
-(each subdivided and decimated the same way, 4 copies per pose). Every copy gets a random rigid motion
+(each subdivided and decimated the same way, after removing the faces at their five edges of more than two
+faces, which Loop subdivision refuses; 4 copies per pose). Every copy gets a random rigid motion
 (``features_collection.rigid``) after one seeded transformation, in turn:
 
 * ``rigid``    — none besides the motion;
 * ``scale``    — a factor log-uniform in [0.2, 5];
 * ``noise``    — along the normals, u·a·ℓ with u uniform in [−1, 1], a uniform in [0.1, 0.5], ℓ the mean edge;
 * ``decimate`` — quadric decimation to a fraction of the faces uniform in [0.75, 0.95];
-* ``remesh``   — one Loop subdivision (midpoint where Loop refuses a non-manifold edge), then decimation to a face count uniform in [0.9, 1.1] × the base's;
+* ``remesh``   — one Loop subdivision, then decimation to a face count uniform in [0.9, 1.1] × the base's;
 * ``holes``    — 3 small holes (``features_collection.holed``).
 
 The run: a vocabulary trained on generated shapes only (``retrieval.GENERATED``; timed apart), a study
@@ -48,15 +49,27 @@ TARGET = 10_000
 KINDS = ("rigid", "scale", "noise", "decimate", "remesh", "holes")
 
 
-def subdivided(V, F):
-    """One Loop subdivision; midpoint subdivision where Loop refuses (an edge of more than two faces, as
-    in the camel-gallop poses)."""
-    from trimesh.remesh import subdivide, subdivide_loop
+def manifold_edges(V, F):
+    """``(V, F)`` without the faces at an edge of more than two faces (the camel-gallop poses have five), so
+    that Loop subdivision applies; the tiny holes left are boundaries."""
+    from specframe import Mesh
+    from specframe.mesh.topology import face_edges
 
-    try:
-        return subdivide_loop(np.asarray(V), np.asarray(F), iterations=1)
-    except ValueError:
-        return subdivide(np.asarray(V), np.asarray(F))
+    directed = np.sort(face_edges(F), axis=1)                    # (3f, 2), face i's edges at 3i .. 3i+2
+    _, inverse, count = np.unique(directed, axis=0, return_inverse=True, return_counts=True)
+    bad = (count[inverse.reshape(-1)] > 2).reshape(len(F), 3).any(axis=1)
+    if not bad.any():
+        return V, F
+    out = fc.drop_unused(Mesh(V, F[~bad]))
+    return out.vertices, out.faces
+
+
+def subdivided(V, F):
+    """One Loop subdivision (after :func:`manifold_edges`)."""
+    from trimesh.remesh import subdivide_loop
+
+    V, F = manifold_edges(np.asarray(V), np.asarray(F))
+    return subdivide_loop(np.asarray(V), np.asarray(F), iterations=1)
 
 
 def near_target(mesh, target: int = TARGET):

@@ -147,3 +147,15 @@ def test_a_task_without_a_stage_runs_as_before(tmp_path):
     summary = run_study(study, tmp_path / "out", executor="serial", progress=False)
     assert summary.ok == 1 and summary.prepare is None and "prepare" not in summary.line()
     assert not (tmp_path / "out" / "prepared").exists()
+
+
+def test_compare_stopped_during_the_stage_prints_its_summary_not_a_report_error(meshes, tmp_path, capsys):
+    from specframe.cli.main import main
+
+    config = tmp_path / "prep.toml"
+    config.write_text('[study]\nname = "prep"\ntask = "vertex_table_test"\n[meshes]\npaths = ['
+                      + ", ".join(f'"{m}"' for m in meshes) + ']\n[params]\nstop_after = 2\n[[pipelines]]\nname = "x1"\n')
+    code = main(["compare", str(config), "-o", str(tmp_path / "out"), "--executor", "serial"])
+    out, err = capsys.readouterr()
+    assert code == 130 and "interrupted: 4 cells left" in out and "prepare stage: 1 units computed" in out
+    assert "no records" not in out + err

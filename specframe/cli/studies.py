@@ -74,7 +74,7 @@ def cmd_compare(args):
     if summary.failures:
         text.append("failed cells (their errors are in the records and the report):")
         text += [f"  {f}" for f in summary.failures[:20]]
-    if not args.no_report:
+    if not args.no_report and not (summary.interrupted and not store.records()):  # stopped before any cell
         files = _report(store, output, study=study)
         data["report"] = files.to_dict()
         text.insert(0, files.text + "\n")

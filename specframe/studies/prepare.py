@@ -143,14 +143,16 @@ class StageSummary:
 
 
 def run_stages(planned: list[tuple[PrepareStage, dict]], task: str, workers, start_pool, *, core_share,
-               worker_cache: str, progress: bool, retries: int = 1):
+               worker_cache: str, progress: bool, retries: int = 1, summary: StageSummary | None = None):
     """Run every unit of the ``planned`` stages (:func:`plan_stages`) on ``workers`` (module doc); return
-    ``(workers, StageSummary)``: the workers to go on with (a new pool when one broke) and what was done."""
+    ``(workers, summary)``: the workers to go on with (a new pool when one broke) and what was done
+    (``summary``, filled as the units finish, so that it holds what was done when the run is interrupted)."""
     from specframe.studies.executors import run_in_worker
     from specframe.studies.runner import _progress
 
     stages = [stage for stage, _ in planned]
-    summary = StageSummary(done=sum(s.done for s in stages))
+    summary = summary if summary is not None else StageSummary()
+    summary.done = sum(s.done for s in stages)
     start = time.perf_counter()
     queue = [(stage, unit, {"task": task, "params": params, "unit": unit, "core_share": core_share,
                             "worker_cache": worker_cache, "cell": f"prepare {stage.key} {i}"})

@@ -272,8 +272,9 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
             bar = None
             try:
                 if planned:
-                    workers, summary.prepare = run_stages(planned, study.task, workers, start_pool, core_share=share,
-                                                          worker_cache=cache, progress=progress)
+                    summary.prepare = StageSummary()
+                    workers, _ = run_stages(planned, study.task, workers, start_pool, core_share=share,
+                                            worker_cache=cache, progress=progress, summary=summary.prepare)
                 bar = _progress(len(todo), study.name, progress)
                 _drive(workers, start_pool, executor, jobs_of, store, summary, bar)
             except KeyboardInterrupt:

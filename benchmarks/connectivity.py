@@ -13,8 +13,8 @@ and generated ones) prints the bits per vertex ``8 · bytes / n_vertices`` of
   cost next to nothing, headers included) and ``Draco 6-bit``: Draco's whole file at 6 quantization
   bits, compression level 7 (DracoPy; ``-`` when it is not installed) — context figures;
 
-and the best of ``--repeat`` wall-clock times of ``encode_traversal`` and ``decode_traversal``
-(one process, CPython). Every round trip is checked: the decoded faces equal the encoder's, and,
+and the best of ``--repeat`` wall-clock and CPU (``time.process_time``) times of ``encode_traversal``
+and ``decode_traversal`` (one process, CPython; on a loaded machine the CPU times are the ones to read). Every round trip is checked: the decoded faces equal the encoder's, and,
 mapped back through the vertex order, the input faces (as oriented triangles).
 ``shuffled`` rows are the same mesh with its faces in random order, each face rotated at random and
 the vertices relabelled at random: the traversal does not depend on the input order.
@@ -45,7 +45,7 @@ SHARED = ["cow.obj", "bunny-small.obj", "homer.obj", "fandisk.obj", "rocker-arm.
           "teapot.obj", "spot.obj", "stanford-bunny.obj"]
 GENERATED = ["icosphere-5", "torus-96x48", "two-spheres", "horse-shuffled", "cow-shuffled"]
 HEADER = ["mesh", "vertices", "faces", "edgebreaker bpv", "method", "faces bpv", "lzma bpv",
-          "Draco conn bpv", "Draco 6-bit bpv", "encode s", "decode s"]
+          "Draco conn bpv", "Draco 6-bit bpv", "encode s", "decode s", "encode CPU s", "decode CPU s"]
 
 
 def _shuffled(V: np.ndarray, F: np.ndarray, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -106,21 +106,23 @@ def _draco(V, F) -> tuple[str, str]:
 def measure(name: str, repeat: int) -> list:
     V, F = load(name)
     n = len(V)
-    enc_s, dec_s = [], []
+    enc_s, dec_s, enc_c, dec_c = [], [], [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         code = encode_traversal(F, n)
         enc_s.append(time.perf_counter() - t)
-        t = time.perf_counter()
+        enc_c.append(time.process_time() - c)
+        t, c = time.perf_counter(), time.process_time()
         G, n2 = decode_traversal(code.data)
         dec_s.append(time.perf_counter() - t)
+        dec_c.append(time.process_time() - c)
     assert n2 == n and np.array_equal(G, code.faces), f"{name}: the decoder does not return the encoder's faces"
     assert np.array_equal(_oriented(code.vertex_order[G]), _oriented(F)), f"{name}: the faces are not the input's"
     faces_bpv = 8 * len(encode_faces(F, n)) / n
     lz = 8 * len(lzma.compress(F.astype(np.int32).tobytes(), preset=9 | lzma.PRESET_EXTREME)) / n
     dc, dw = _draco(V, F)
     return [name, f"{n:,}", f"{len(F):,}", f"{8 * len(code.data) / n:.2f}", code.method, f"{faces_bpv:.2f}",
-            f"{lz:.1f}", dc, dw, f"{min(enc_s):.2f}", f"{min(dec_s):.2f}"]
+            f"{lz:.1f}", dc, dw, f"{min(enc_s):.2f}", f"{min(dec_s):.2f}", f"{min(enc_c):.2f}", f"{min(dec_c):.2f}"]
 
 
 def main(argv=None) -> int:
@@ -150,7 +152,8 @@ def main(argv=None) -> int:
         "`encode_faces`; *lzma*: `lzma.compress(F.astype(int32).tobytes(), preset=9|EXTREME)`; *Draco conn*: "
         "Draco's connectivity alone (headers included, `benchmarks/_draco.py`), *Draco 6-bit*: Draco's whole "
         "file at 6 quantization bits (level 7), for context. Times: the best of "
-        f"{args.repeat} runs of `encode_traversal` / `decode_traversal`, one process. *-shuffled*: random face "
+        f"{args.repeat} runs of `encode_traversal` / `decode_traversal`, one process, wall clock and CPU "
+        "(`time.process_time`; read the CPU times when the load is above the 2 cores). *-shuffled*: random face "
         "order, rotations and vertex labels."
     )
     text = "\n\n".join([SECTION, head, md_table(HEADER, rows)]) + "\n"

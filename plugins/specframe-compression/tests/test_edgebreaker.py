@@ -231,6 +231,36 @@ def test_corrupt_data_raises_codec_error_only():
         decode_traversal("abc")
 
 
+@pytest.mark.parametrize("coder", [0, 1, 2])
+def test_every_symbol_coder_round_trips_and_refuses_corruption(coder):
+    from specframe_compression.format import clers
+    from specframe_compression.format.varint import ByteReader
+
+    from specframe_compression.format.edgebreaker import _traverse
+
+    tab = closed_corner_table(_genus2()[0])
+    symbols, _, _ = _traverse(tab.V, tab.O, tab.n_fans + tab.n_loops)
+    assert len(set(symbols)) == 5  # the genus-2 surface's string uses every symbol
+    data = clers.encode_symbols(symbols, coder=coder)
+    assert data[0] == coder
+    assert clers.decode_symbols(ByteReader(data, "w"), "w") == symbols
+    rng = np.random.default_rng(3)
+    for cut in range(len(data)):
+        with pytest.raises(CodecError):
+            rd = ByteReader(data[:cut], "w")
+            clers.decode_symbols(rd, "w")
+            if rd.pos != cut:
+                raise CodecError("not all bytes read")
+    for _ in range(200):
+        b = bytearray(data)
+        b[rng.integers(len(b))] ^= 1 << int(rng.integers(8))
+        try:
+            out = clers.decode_symbols(ByteReader(bytes(b), "w"), "w")
+        except CodecError:
+            continue
+        assert all(0 <= s < 5 for s in out)
+
+
 def test_the_previous_face_format_still_decodes():
     # encode_faces([[0, 1, 2], [0, 2, 3], [3, 2, 4], [1, 0, 5]], 7), connectivity format 1
     data = bytes.fromhex("01070400000600040002040a030001000300010003000100050003000000020000020000020000"

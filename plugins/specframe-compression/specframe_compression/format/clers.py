@@ -338,31 +338,37 @@ def _decode_backwards(dec: RangeDecoder, n: int, variant: int) -> list:
     return out
 
 
-def encode_symbols(symbols: list) -> bytes:
-    """``u8 coder | u8 order k | payload``, the symbols coded by their ``k`` predecessors (C before
-    the first), coder and order chosen for the fewest bytes:
+def encode_symbols(symbols: list, *, coder: int | None = None) -> bytes:
+    """``u8 coder | u8 parameter | payload``, the coder and its parameter chosen for the fewest bytes
+    (``coder`` forces one, for tests):
 
-    * coder 0 (``k ≤ 2``): ``5**k × (uvarint length | encode_ints stream)``, the symbols split by context;
-    * coder 1 (``k ≤ 4``): ``uvarint count | uvarint length | range-coded bytes`` (:mod:`~specframe_compression.format.rangecoder`),
-      one adaptive model per context, the order by the ideal adaptive code length.
+    * coder 0, parameter ``k ≤ 2``: ``5**k × (uvarint length | encode_ints stream)``, the symbols
+      split by their ``k`` predecessors (C before the first);
+    * coder 1, parameter ``k ≤ 4``: ``uvarint count | uvarint length | range-coded bytes``
+      (:mod:`~specframe_compression.format.rangecoder`), one adaptive model per context of ``k``
+      predecessors;
+    * coder 2, parameter = a context variant: as coder 1, but the symbols coded from the last to the
+      first with the valence contexts of :mod:`~specframe_compression.format.clers_context`.
+
+    Coder 0 (order 0) is always tried (lzma may win on very regular strings); of the adaptive
+    coders and parameters only the one with the smallest ideal code length is run.
     """
     sym = np.asarray(symbols, dtype=np.int64)
-    # split streams pay a table per context: only order 0 (which lzma may still win on very regular meshes)
+    # split streams pay a table per context: only order 0
     best = bytes([0, 0]) + _encode_static(sym, 0)
-    if sym.size:
-        # the adaptive coders by their ideal code lengths; only the best is run
+    if sym.size and coder != 0:
         contexts = reverse_contexts(symbols)
         full = np.asarray(contexts, dtype=np.int64)
         options = [(_kt_bits(_contexts(sym, k), sym), 1, k) for k in range(1, MAX_ORDER + 1)]
         options += [(_kt_bits(np.asarray(variant_table(v), dtype=np.int64)[full], sym), 2, v)
                     for v in range(len(VARIANTS))]
-        _, coder, param = min(options)
-        payload = _encode_adaptive(symbols, param) if coder == 1 else _encode_backwards(symbols, contexts, param)
-        head = bytearray([coder, param])
+        _, chosen, param = min(o for o in options if coder is None or o[1] == coder)
+        payload = _encode_adaptive(symbols, param) if chosen == 1 else _encode_backwards(symbols, contexts, param)
+        head = bytearray([chosen, param])
         put_uvarint(head, sym.size)
         put_uvarint(head, len(payload))
         cand = bytes(head) + payload
-        if len(cand) < len(best) and sym.size <= MAX_PER_BYTE * len(payload):
+        if sym.size <= MAX_PER_BYTE * len(payload) and (coder is not None or len(cand) < len(best)):
             best = cand
     return best
 

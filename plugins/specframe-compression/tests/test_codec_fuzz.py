@@ -16,7 +16,8 @@ from specframe_compression.format import codec, fingerprint
 from specframe_compression.format.container import container_bytes, read_container
 
 _HEADER_KEYS = ["n_vertices", "n_faces", "n_patches", "patch_size", "step", "bits", "ratio", "smoothing",
-                "canonical_rtol", "prefix_support", "frame", "format", "pipeline", "versions"]
+                "canonical_rtol", "prefix_support", "frame", "format", "pipeline", "versions", "residual_step",
+                "vertex_order", "connectivity", "target"]
 _PIPELINE_KEYS = ["dictionary", "solver", "dictionary_params", "solver_params"]
 _PARAM_KEYS = ["n_scales", "lower", "upper", "method", "order", "tol", "scaling", "dtype", "n_eigenvectors",
                "fraction", "sgw_eigenvectors", "laplacian", "bogus"]
@@ -27,7 +28,7 @@ _values = st.one_of(
     st.sampled_from([0.0, 0.3, 0.5, 1.0, 1.5, 2.5, 40.0, 1e-300, 1e300]),
     st.booleans(), st.none(), st.text(max_size=6),
     st.sampled_from(["exact", "chebyshev", "auto", "graph", "robust", "float32", "somp", "smp", "truncation", "mhb",
-                     "sgw", "sgw_mhb"]),
+                     "sgw", "sgw_mhb", "traversal", "input", "in-order", "edgebreaker"]),
     st.lists(st.integers(-3, 3), max_size=3),
     st.fixed_dictionaries({"centroid": st.lists(st.floats(-1e3, 1e3), min_size=2, max_size=4),
                            "scale": st.floats(-1, 10)}),
@@ -79,4 +80,53 @@ def test_forged_sfc_headers_give_a_codec_error_or_the_encoders_mesh(edits):
         return
     # accepted: the fingerprint vouches for it (every coordinate within its tolerance on these patches)
     D = fingerprint.Fingerprint.of(sfc["vertices"], codec.decode(sfc["data"]).labels, 3).diagonal
+    assert np.abs(decoded.vertices - sfc["vertices"]).max() <= 20 * fingerprint.RECONSTRUCTION_RTOL * D
+
+
+_RD: dict = {}
+
+
+def _rd_sfc():
+    """A file with every new section in use: atoms with residuals, residual-only patches with the
+    parallelogram predictor, per-context supports (a torus of 162 vertices at 40 bpv, 10-bit grid)."""
+    if not _RD:
+        result = compress(shapes.torus(major_sections=18, minor_sections=9), bpv=40, bits=10, patch_size=40,
+                          hausdorff=False)
+        modes = {c.mode for c in result.codes}
+        assert {"atoms+residual", "residual"} <= modes and any(c.predictor == 1 for c in result.codes)
+        _RD.update(data=result.to_bytes(), vertices=result.reconstruction.vertices,
+                   labels=codec.decode(result.to_bytes()).labels, n=result.report.n_patches)
+    return _RD
+
+
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["CONN", "LABL", "MODE", "SUPP", "COEF", "RESI"]), st.data())
+def test_forged_sections_give_a_codec_error_or_the_encoders_mesh(tag, data):
+    """Any bytes of a section (CRC recomputed): a fast CodecError, or the mesh the encoder reconstructed."""
+    sfc = _rd_sfc()
+    container = read_container(sfc["data"])
+    sections = dict(container.sections)
+    raw = bytearray(sections[tag])
+    op = data.draw(st.sampled_from(["flip", "set", "truncate", "insert", "delete"]))
+    pos = data.draw(st.integers(0, max(0, len(raw) - 1)))
+    if op == "flip" and raw:
+        raw[pos] ^= 1 << data.draw(st.integers(0, 7))
+    elif op == "set" and raw:
+        raw[pos] = data.draw(st.sampled_from([0, 1, 2, 0x7F, 0x80, 0xFF]))
+    elif op == "truncate":
+        del raw[pos:]
+    elif op == "insert":
+        raw[pos:pos] = data.draw(st.binary(min_size=1, max_size=6))
+    elif raw:
+        del raw[pos:pos + data.draw(st.integers(1, 6))]
+    sections[tag] = bytes(raw)
+    forged = container_bytes(container.header, sections)
+    start = time.perf_counter()
+    try:
+        decoded = decompress(forged)
+    except CodecError:
+        assert time.perf_counter() - start < 10
+        return
+    D = fingerprint.Fingerprint.of(sfc["vertices"], sfc["labels"], sfc["n"]).diagonal
+    assert decoded.n_vertices == len(sfc["vertices"])
     assert np.abs(decoded.vertices - sfc["vertices"]).max() <= 20 * fingerprint.RECONSTRUCTION_RTOL * D

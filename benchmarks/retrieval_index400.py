@@ -55,9 +55,9 @@ def manifold_edges(V, F):
     from specframe import Mesh
     from specframe.mesh.topology import face_edges
 
-    directed = np.sort(face_edges(F), axis=1)                    # (3f, 2), face i's edges at 3i .. 3i+2
+    directed = np.sort(face_edges(F), axis=1)                    # (3f, 2): edges (0,1), then (1,2), then (2,0)
     _, inverse, count = np.unique(directed, axis=0, return_inverse=True, return_counts=True)
-    bad = (count[inverse.reshape(-1)] > 2).reshape(len(F), 3).any(axis=1)
+    bad = (count[inverse.reshape(-1)] > 2).reshape(3, len(F)).any(axis=0)
     if not bad.any():
         return V, F
     out = fc.drop_unused(Mesh(V, F[~bad]))
@@ -160,9 +160,16 @@ def run(work: Path, seed: int, generated, log, jobs: int = 2) -> dict:
 
     work.mkdir(parents=True, exist_ok=True)
     folder = work / "collection-400"
-    t = time.perf_counter()
-    facts = build(folder, seed, log)
-    build_s = time.perf_counter() - t
+    made = folder / "collection.json"  # a collection built before in this work folder, with this seed, is reused
+    old = json.loads(made.read_text()) if made.exists() else {}
+    if old.get("seed") == seed and old.get("per_class") == PER_CLASS:
+        facts, build_s = old["facts"], old["seconds"]
+        log(f"reusing the collection in {folder} (built in {build_s:.0f} s)")
+    else:
+        t = time.perf_counter()
+        facts = build(folder, seed, log)
+        build_s = time.perf_counter() - t
+        made.write_text(json.dumps({"seed": seed, "per_class": PER_CLASS, "seconds": build_s, "facts": facts}))
     t = time.perf_counter()
     vocabulary = train_vocabulary([from_spec(g) for g in generated], words=48, seed=seed).save(work / "vocab-gen.h5")
     vocab_s = time.perf_counter() - t

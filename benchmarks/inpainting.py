@@ -218,7 +218,7 @@ class Bench:
         res = self.mod.inpaint(mesh, known, truth=truth, cache=self.cache, **kwargs)
         self.calls += 1
         self.joint_fits += len(res.report.choices)
-        self.tp_choices += sum(c.startswith("thin-plate only") for c in res.report.choices)
+        self.tp_choices += sum(" only (the dictionary" in c for c in res.report.choices)
         dec = res.report.seconds_by_stage.get("decomposition")
         if dec is not None and key not in self.decomposition:
             self.decomposition[key] = dec
@@ -442,8 +442,8 @@ def table_41(bench: Bench, meshes: Meshes, names, ratios, seeds, check_mesh: str
                  + ("met" if len(both) >= need else "missed")
                  + f" ({len(both)} of {len(names)}); joint / lsm: "
                  + "; ".join(f"{n_} {100 * r_:.0f} % {jq[(n_, r_)]:.3f}" for n_ in names for r_ in ratios)
-                 + f" (mean {np.mean(list(jq.values())):.3f}). Cross-validation chose the thin-plate candidate (no "
-                 f"dictionary) in {bench.tp_choices} of {bench.joint_fits} joint fits (patches) in this table.")
+                 + f" (mean {np.mean(list(jq.values())):.3f}). Cross-validation chose an interpolation candidate (thin-plate "
+                 f"or harmonic: no dictionary) in {bench.tp_choices} of {bench.joint_fits} joint fits (patches) in this table.")
     if met == total:
         lines.append(f"Target \"sparse below LSM\": met (the l1 sparse method is below LSM in all {total} cases).")
     else:

@@ -385,7 +385,8 @@ def _global(mesh, known, Y, estimate, method, o, report, stages):
 
 def _describe_choice(choice) -> str:
     if choice.lambda2 is None:
-        return "thin-plate only (the dictionary did not lower the held-back error)"
+        what = "harmonic" if choice.baseline == "harmonic" else "thin-plate"
+        return f"{what} only (the dictionary did not lower the held-back error)"
     return f"lambda2 {choice.lambda2:g}, l1 ratio {choice.ratio:g}, {choice.n_selected} atoms used"
 
 

@@ -24,10 +24,11 @@ Parameters by cross-validation on the known vertices only: ``folds`` disjoint se
 of the known vertices, shaped like the damage (random vertices for scattered damage, blobs the size
 of the unknown regions for holes: :func:`held_back_sets`), are held back in turn; every candidate ``(λ₂, ρ)`` of the grid (and
 the thin-plate candidate) is fitted on the rest and scored by its mean squared error on the held-back
-ones; the best mean over the folds is refitted on all known vertices — a dictionary candidate only
-when it beats thin-plate by more than :data:`SIGNIFICANCE` standard errors of the paired per-vertex
-differences (otherwise the estimate is the thin-plate interpolation: the dictionary must earn its
-place on the held-back vertices). No unknown position is read:
+ones; the harmonic interpolation (a membrane: large flat regions) is a candidate too. The best mean
+over the folds is refitted on all known vertices, unless it beats the thin-plate interpolation by no
+more than :data:`SIGNIFICANCE` standard errors of the paired per-vertex differences: then the estimate
+is the thin-plate interpolation (a candidate must earn its place on the held-back vertices). Holes get
+at least :data:`BLOB_FOLDS` folds (one blob each, a small sample). No unknown position is read:
 ``XK`` holds the known rows only.
 """
 
@@ -39,17 +40,19 @@ import numpy as np
 import scipy.sparse as sp
 
 from specframe.errors import ParameterError, ResourceLimitError
+from specframe_inpainting.local import SCATTERED_DEEP  # scattered or holes: one threshold for patches and folds
 
+#: The harmonic-interpolation candidate of the cross-validation (membrane: flat regions).
+HARMONIC = "harmonic"
 #: Default grid of the Laplacian weight ``λ₂`` (dimensionless, see the module doc) ...
 LAMBDA2_GRID = (1e-3, 1e-1)
 #: ... and of the l1 ratio ``ρ`` (``λ₁ = ρ · λ₁,max``; 0 is the ridge).
 RATIO_GRID = (0.0, 1e-2)
-#: Damage is scattered when fewer than this fraction of its unknown vertices lie two or more edges from
-#: every known vertex (random missing vertices: ~2 % at 50 % missing on a valence-6 mesh; holes: most).
-SCATTERED_DEEP = 0.15
 #: A dictionary candidate replaces thin-plate only when its mean held-back error is lower by more than
 #: this many standard errors of the paired per-vertex differences (a one-sided test at about 2.5 %).
 SIGNIFICANCE = 2.0
+#: The fewest folds when the held-back sets are blobs (holes).
+BLOB_FOLDS = 6
 #: Known vertices this close (edges) to the boundary of the mesh or patch are never held back.
 RIM_HOPS = 2
 #: Cross-validation folds and the fraction of the known vertices each holds back.
@@ -106,13 +109,15 @@ class ThinPlate:
 class JointChoice:
     """The parameters cross-validation chose and the scores of every candidate.
 
-    ``lambda2``/``ratio`` are None for the thin-plate candidate (``α = 0``); ``scores`` maps
-    ``"tp"`` or ``"l2=…,rho=…"`` to the mean squared held-back error (model units²)."""
+    ``lambda2``/``ratio`` are None for the interpolation candidates (``α = 0``: ``baseline`` is
+    ``"tp"``, thin-plate, or ``"harmonic"``); ``scores`` maps ``"tp"``, ``"harmonic"`` or
+    ``"l2=…,rho=…"`` to the mean squared held-back error (model units²)."""
 
     lambda2: float | None
     ratio: float | None
     scores: dict[str, float] = field(default_factory=dict)
     n_selected: int = 0
+    baseline: str = ""
 
 
 class JointProblem:
@@ -161,15 +166,18 @@ class JointProblem:
 
         Returns ``(estimates list, selected-atom counts)``."""
         from specframe_pursuit.cd import quadratic_factor
+        from specframe_inpainting.baselines import harmonic_interpolation
 
         PhiK = self.Phi[known]
         G = gram(PhiK) if G is None else G
         centre = XK.mean(axis=0)
-        fits, counts, factors = [], [], {}
-        for cand in candidates:
-            if cand is None:
+        fits, counts, factors, harmonic = [], [], {}, {}
+        for i, cand in enumerate(candidates):
+            if cand is None or cand == HARMONIC:
                 fits.append(np.zeros((self.n, 3)))
                 counts.append(0)
+                if cand == HARMONIC:
+                    harmonic[i] = harmonic_interpolation(self.faces, self.n, known, XK)
                 continue
             l2, rho = cand
             if l2 not in factors:
@@ -180,12 +188,12 @@ class JointProblem:
             counts.append(int(np.count_nonzero(np.any(alpha != 0, axis=1))))
         residuals = np.hstack([XK - centre - f[known] for f in fits])
         smooth = ThinPlate(self.faces, self.n, known)(residuals)
-        out = [centre + f + smooth[:, 3 * i:3 * i + 3] for i, f in enumerate(fits)]
+        out = [harmonic[i] if i in harmonic else centre + f + smooth[:, 3 * i:3 * i + 3] for i, f in enumerate(fits)]
         return out, counts
 
 
 def _key(cand) -> str:
-    return "tp" if cand is None else f"l2={cand[0]:g},rho={cand[1]:g}"
+    return "tp" if cand is None else cand if cand == HARMONIC else f"l2={cand[0]:g},rho={cand[1]:g}"
 
 
 def joint_estimate(faces, n: int, known: np.ndarray, XK: np.ndarray, Phi: np.ndarray, frequencies: np.ndarray, *,
@@ -219,16 +227,17 @@ def joint_estimate(faces, n: int, known: np.ndarray, XK: np.ndarray, Phi: np.nda
     else:
         l2s = (float(lambda2),) if lambda2 is not None else tuple(lambda2_grid)
         rhos = (float(ratio),) if ratio is not None else tuple(ratio_grid)
-        cands = [None] + [(a, r) for a in l2s for r in rhos]
+        cands = [None, HARMONIC] + [(a, r) for a in l2s for r in rhos]
         errors = _cross_validate(problem, known, XK, cands, folds, holdout, seed)
         scores = [float(e.mean()) for e in errors]
         best = min(range(len(cands)), key=lambda i: scores[i])
-        if cands[0] is None and best != 0:  # the dictionary must beat thin-plate by more than the noise
+        if best:  # any other candidate must beat thin-plate by more than the noise
             d = errors[0] - errors[best]
             if d.mean() <= SIGNIFICANCE * d.std(ddof=1) / np.sqrt(max(d.size, 2)):
                 best = 0
-        choice = JointChoice(*(cands[best] if cands[best] is not None else (None, None)),
-                             scores={_key(c): float(s) for c, s in zip(cands, scores)})
+        chosen = cands[best]
+        choice = JointChoice(*(chosen if isinstance(chosen, tuple) else (None, None)),
+                             scores={_key(c): float(s) for c, s in zip(cands, scores)}, baseline=_key(chosen))
         cands = [cands[best]]
     fits, counts = problem.fit(known, XK, cands)
     X = fits[0]
@@ -243,8 +252,9 @@ def held_back_sets(faces, n: int, known: np.ndarray, folds: int, holdout: float,
     Scattered damage — fewer than :data:`SCATTERED_DEEP` of the unknown vertices are two or more edges
     from every known vertex (random missing vertices, even at 50 %, where they touch each other) — gets
     random known vertices. Holes get blobs of up to ``s = Σ|C|² / Σ|C|`` known vertices (the size of the
-    unknown component a random unknown vertex lies in; breadth-first from random known seeds over the
-    known vertices), so that a hole is scored by held-back holes. Known vertices within
+    unknown component a random unknown vertex lies in; breadth-first over the known vertices from random
+    seeds within ``max(2, depth)`` edges of the damage), so that a hole is scored by held-back holes
+    next to it, on the same kind of surface. Known vertices within
     :data:`RIM_HOPS` edges of the mesh's boundary (a local patch's rim, where the interpolation is an
     extrapolation that no estimated vertex faces) are not held back. Only the mask ``known`` and the
     connectivity are read.
@@ -273,18 +283,23 @@ def held_back_sets(faces, n: int, known: np.ndarray, folds: int, holdout: float,
         _, comp = connected_components(A[U][:, U], directed=False)
         counts = np.bincount(comp).astype(np.float64)
         piece = float((counts ** 2).sum() / counts.sum())
-        deep = float(np.mean(_hops_to(A, K)[U] >= 2))
+        depth = _hops_to(A, np.flatnonzero(known))[U]
+        deep = float(np.mean(depth >= 2))
     if deep < SCATTERED_DEEP or piece < 2:
         order = rng.permutation(K.size)
         return [np.sort(K[order[f * size:(f + 1) * size]]) for f in range(folds)]
     blob = int(min(round(piece), size))
+    folds = max(folds, BLOB_FOLDS)
+    size = min(size, max(1, (K.size - 1) // (folds + 1)))
     AK = A[K][:, K].tocsr()
     free = np.ones(K.size, dtype=bool)
+    near = _hops_to(A, U)[K] <= max(2.0, float(depth.max()))  # blobs start next to the damage
     sets = []
     for _ in range(folds):
         chosen: list[int] = []
         while len(chosen) < size and free.any():
-            seed_v = int(rng.choice(np.flatnonzero(free)))
+            pool = np.flatnonzero(free & near)
+            seed_v = int(rng.choice(pool if pool.size else np.flatnonzero(free)))
             frontier, grown = [seed_v], []
             free[seed_v] = False
             while frontier and len(grown) < blob:

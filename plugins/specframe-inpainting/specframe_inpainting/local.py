@@ -5,10 +5,12 @@ components (over the mesh edges); a component of depth ``d`` (the most edges fro
 to the nearest known vertex) gets a ring of ``ring + d`` edges of the surrounding vertices, wide
 enough that the solution inside no longer depends on where the patch ends (the thin-plate
 interpolation's influence decays within a few rings; the ring is as wide as the hole is deep).
-A component of at least :data:`BIG_COMPONENT` vertices (a damaged region, a hole) is a patch of its
-own; the smaller ones are grouped by the nearest of ``g`` seeds (farthest-point sampling over the edge
-graph, ``g = ⌈|rings of the small components| / max_patch⌉``), so scattered damage (random missing
-vertices) gives ``g`` patches of about ``max_patch`` vertices; a component is never split. Each patch is solved on its own sub-mesh (its faces, its own graph Laplacian and dictionary),
+A component of at least :data:`BIG_COMPONENT` vertices of which at least :data:`SCATTERED_DEEP` lie two
+or more edges from every known vertex (a damaged region, a hole) is a patch of its own and is never
+split; the other unknown vertices — scattered damage, such as random missing vertices, even where they
+touch each other — are grouped vertex by vertex by the nearest of ``g`` seeds (farthest-point sampling
+over the edge graph, ``g = ⌈|their rings| / max_patch⌉``), giving ``g`` patches of about ``max_patch``
+vertices (each of those vertices has a known neighbour, so any grouping stays anchored). Each patch is solved on its own sub-mesh (its faces, its own graph Laplacian and dictionary),
 and writes back the unknown vertices of its own components only; unknown vertices of other groups
 inside its ring are unknown there too (never read).
 
@@ -32,11 +34,13 @@ from specframe.mesh.topology import referenced
 #: ``mode="auto"``: the dictionary methods run on the whole mesh up to this many used vertices.
 GLOBAL_MAX_VERTICES = 5000
 #: Default target patch size (vertices) and ring width (edges) of the local mode.
-MAX_PATCH, RING = 800, 3
+MAX_PATCH, RING = 600, 2
 MODES = ("auto", "global", "local")
-#: An unknown component of at least this many vertices is a damaged region with a patch of its own;
-#: smaller ones (scattered damage) are grouped into patches of about ``max_patch`` vertices.
+#: An unknown component of at least this many vertices, of which at least ``SCATTERED_DEEP`` lie two or
+#: more edges from every known vertex, is a damaged region with a patch of its own; the other unknown
+#: vertices (scattered damage) are grouped into patches of about ``max_patch`` vertices.
 BIG_COMPONENT = 8
+SCATTERED_DEEP = 0.15
 
 
 @dataclass
@@ -88,37 +92,32 @@ def damage_patches(faces, n: int, known: np.ndarray, *, ring: int = RING, max_pa
     U = np.flatnonzero(unknown)
     count, comp = connected_components(A[U][:, U], directed=False)
     depth_v = _hops_to(A, np.flatnonzero(known))[U]
-    depth = np.zeros(count)
-    np.maximum.at(depth, comp, depth_v)
     sizes = np.bincount(comp, minlength=count)
-    big = sizes >= BIG_COMPONENT
-    label = np.full(count, -1, dtype=np.int64)
-    label[big] = np.arange(int(big.sum()))  # a region of damage: a patch of its own
-    small = ~big
-    if small.any():
-        in_small = small[comp]
-        reach = _grow(A, np.isin(np.arange(n), U[in_small]), ring + int(np.median(depth[small])))
-        groups = max(1, int(np.ceil(reach.sum() / max_patch)))
-        offset = int(big.sum())
-        if groups == 1 or small.sum() == 1:
-            label[small] = offset
-        else:
-            sub = np.flatnonzero(small)
-            relabel = np.full(count, -1, dtype=np.int64)
-            relabel[sub] = np.arange(sub.size)
-            label[sub] = offset + _group_components(A, U[in_small], relabel[comp[in_small]], sub.size, groups, seed)
+    deep = np.bincount(comp, weights=(depth_v >= 2).astype(np.float64), minlength=count) / np.maximum(sizes, 1)
+    region = (sizes >= BIG_COMPONENT) & (deep >= SCATTERED_DEEP)  # a hole or damaged region: its own patch
+    label = np.full(U.size, -1, dtype=np.int64)
+    index = np.full(count, -1, dtype=np.int64)
+    index[region] = np.arange(int(region.sum()))
+    label[region[comp]] = index[comp[region[comp]]]
+    scattered = ~region[comp]
+    if scattered.any():
+        Us = U[scattered]
+        reach = _grow(A, np.isin(np.arange(n), Us), ring + 1)
+        groups = min(Us.size, max(1, int(np.ceil(reach.sum() / max_patch))))
+        offset = int(region.sum())
+        label[scattered] = offset + (_group_vertices(A, Us, groups, seed) if groups > 1 else 0)
     patches = []
     for g in np.unique(label):
-        members = label[comp] == g
+        members = label == g
         own = np.zeros(n, dtype=bool)
         own[U[members]] = True
-        region = _grow(A, own, ring + int(depth[np.unique(comp[members])].max()))
-        patches.append(_sub_patch(F, n, region, own))
+        grown = _grow(A, own, ring + int(depth_v[members].max()))
+        patches.append(_sub_patch(F, n, grown, own))
     return patches
 
 
-def _group_components(A, U, comp, count, groups, seed) -> np.ndarray:
-    """Each component's group: the nearest (edges) of ``groups`` farthest-point seeds among ``U``."""
+def _group_vertices(A, U, groups, seed) -> np.ndarray:
+    """Each vertex of ``U``'s group: the nearest (edges) of ``groups`` farthest-point seeds among ``U``."""
     rng = np.random.default_rng(seed)
     d = _hops_to(A, np.array([int(U[rng.integers(U.size)])]))[U]
     best, owner = d.copy(), np.zeros(U.size, dtype=np.int64)
@@ -127,9 +126,7 @@ def _group_components(A, U, comp, count, groups, seed) -> np.ndarray:
         d = _hops_to(A, np.array([far]))[U]
         closer = d < best
         best[closer], owner[closer] = d[closer], s
-    order = np.argsort(comp, kind="stable")
-    starts = np.searchsorted(comp[order], np.arange(count))
-    return owner[order[starts]]  # a component follows its lowest vertex
+    return owner
 
 
 def _sub_patch(F: np.ndarray, n: int, region: np.ndarray, own: np.ndarray) -> Patch:

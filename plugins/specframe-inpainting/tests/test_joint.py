@@ -7,7 +7,7 @@ import pytest
 
 from specframe import Mesh, Shape
 from specframe.mesh import generators as shapes
-from specframe_inpainting.baselines import thin_plate_interpolation, uniform_laplacian
+from specframe_inpainting.baselines import harmonic_interpolation, thin_plate_interpolation, uniform_laplacian
 from specframe_inpainting.inpaint import DEFAULT_METHOD, fill_and_inpaint, inpaint
 from specframe_inpainting.joint import JointProblem, joint_estimate
 from specframe_inpainting.local import damage_patches
@@ -79,11 +79,15 @@ def test_cross_validation_falls_back_to_thin_plate_or_beats_it_on_held_back_vert
     n, V = bumpy.n_vertices, bumpy.vertices
     known = ~random_unknown(n, 0.2, seed=1)
     X, choice = joint_estimate(bumpy.faces, n, known, V[known], basis.vectors, basis.values)
-    assert set(choice.scores) >= {"tp"}
+    assert set(choice.scores) >= {"tp", "harmonic"}
     best = min(choice.scores.values())
     assert best <= choice.scores["tp"]
-    if choice.lambda2 is None:  # the thin-plate candidate: exactly the thin-plate interpolation
+    if choice.baseline == "tp":  # the thin-plate candidate: exactly the thin-plate interpolation
         assert np.allclose(X, thin_plate_interpolation(bumpy.faces, n, known, V))
+    elif choice.baseline == "harmonic":
+        assert np.allclose(X, harmonic_interpolation(bumpy.faces, n, known, V))
+    else:  # a dictionary candidate: it had to beat thin-plate on the held-back vertices
+        assert choice.scores[choice.baseline] < choice.scores["tp"]
 
 
 def test_local_and_global_modes_agree_on_a_small_region():

@@ -184,8 +184,19 @@ def run(work: Path, seed: int, generated, log, jobs: int = 2) -> dict:
     command = ["specframe", "compare", str(config), "-o", str(out), "--jobs", str(jobs), "--json"]
     before = uptime()
     log(f"running {' '.join(command)}\n  {before}")
+    samples: list[float] = []  # the 1-minute load average every 15 s while the command runs
     t = time.perf_counter()
-    proc = subprocess.run(command, capture_output=True, text=True, env=env)
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) as running:
+        import threading
+
+        def sample():
+            while running.poll() is None:
+                samples.append(os.getloadavg()[0])
+                time.sleep(15)
+
+        threading.Thread(target=sample, daemon=True).start()
+        stdout, stderr = running.communicate()
+    proc = subprocess.CompletedProcess(command, running.returncode, stdout, stderr)
     wall = time.perf_counter() - t
     after = uptime()
     log(f"  {wall / 60:.2f} min; {after}")
@@ -202,7 +213,8 @@ def run(work: Path, seed: int, generated, log, jobs: int = 2) -> dict:
     shutil.rmtree(cache, ignore_errors=True)
     verts = [f["vertices"] for f in facts]
     return {"command": "specframe compare study-400.toml -o study-400 --jobs 2", "returncode": proc.returncode,
-            "wall_s": wall, "uptime_before": before, "uptime_after": after, "meshes": len(facts),
+            "wall_s": wall, "uptime_before": before, "uptime_after": after, "load_samples": samples,
+            "load_mean": float(np.mean(samples)) if samples else float("nan"), "meshes": len(facts),
             "classes": len(set(f["class"] for f in facts)), "vertices_min": min(verts), "vertices_max": max(verts),
             "vertices_mean": float(np.mean(verts)), "build_collection_s": build_s, "vocabulary_s": vocab_s,
             "summary": summary, "measures": means, "cache_mb": cache_bytes / 2**20, "config": config.read_text(),
@@ -222,7 +234,7 @@ def markdown(r: dict) -> tuple[list[str], str]:
         f"`python benchmarks/retrieval.py --index-400` — {r['meshes']} meshes in {r['classes']} classes, "
         f"{r['vertices_min']:,}–{r['vertices_max']:,} vertices (mean {r['vertices_mean']:,.0f}), generated from the "
         "shared meshes and the camel-gallop poses (each base brought to ~10k vertices by decimation or Loop "
-        "subdivision + decimation; 40 copies per class, each a random rigid motion after one of: none, scale, "
+        f"subdivision + decimation; {PER_CLASS} copies per class, each a random rigid motion after one of: none, scale, "
         "noise, decimation, remeshing, holes; `benchmarks/retrieval_index400.py`) in "
         f"{r['build_collection_s']:.0f} s, and a vocabulary trained on the generated shapes only "
         f"({r['vocabulary_s']:.1f} s, not in the figure). Then `{r['command']}` with an empty `SPECFRAME_CACHE`: "
@@ -231,15 +243,15 @@ def markdown(r: dict) -> tuple[list[str], str]:
         f"min, then {s.get('ok', 0)} query cells read it ({s.get('failed', 0)} failed, "
         f"{len(prep.get('failed', []))} rows failed); runner {s.get('seconds', float('nan')) / 60:.2f} min, and "
         f"**{r['wall_s'] / 60:.2f} min** for the whole command (process start, imports and the report included). "
-        f"Load: `{r['uptime_before']}` before, `{r['uptime_after']}` after (2 cores shared with other jobs). "
+        f"Load: `{r['uptime_before']}` before, `{r['uptime_after']}` after, 1-minute load average "
+        f"{r['load_mean']:.1f} on average while it ran (sampled every 15 s; 2 cores shared with other jobs). "
         f"Eigenbasis cache written: {r['cache_mb']:.0f} MiB.",
         "",
         "BoFG on this collection (gen vocabulary; every mesh a query, itself excluded): "
         + ", ".join(f"{name} {m[k]:.3f}" for k, name in MEASURES.items() if k in m) + ".",
         "",
     ], (f"{TARGET_LINE} {r['wall_s'] / 60:.2f} min for `specframe compare` (prepare stage "
-        f"{prep.get('seconds', float('nan')) / 60:.2f} min; load average {r['uptime_before'].split('load average:')[-1].strip()} "
-        f"before) — " + verdict)
+        f"{prep.get('seconds', float('nan')) / 60:.2f} min; mean load average {r['load_mean']:.1f} while it ran) — " + verdict)
 
 
 SUBSECTION = "### A 400-mesh index through the study runner"

@@ -55,7 +55,7 @@ from specframe_compression.parallel import map_patches
 from specframe_compression.patch_coding import Targets, analyse_patch, finish_patch
 from specframe_compression.patches import DEFAULT_PATCH_SIZE, MAX_PATCH_SIZE, partition, patches
 from specframe_compression.pipeline import DEFAULT_DICTIONARY_PARAMS, DEFAULT_SOLVER_PARAMS, Pipeline
-from specframe_compression.rd import LAMBDA_RANGE, cheapest, solve_lambda
+from specframe_compression.rd import LAMBDA_RANGE, RESIDUAL_FINER, cheapest, solve_lambda
 from specframe_compression.report import build_report
 from specframe_compression.smoothing import check_smoothing, choose_smoothing, smooth
 
@@ -115,7 +115,7 @@ def compress(mesh: Mesh, ratio: float = 0.2, *, bpv: float | None = None, max_er
         Most vertices per patch (METIS); at most :data:`MAX_PATCH_SIZE`.
     bits : int
         Coefficient grid: step ``Δ = d / 2^bits`` (``d`` the unit-area bounding-box diagonal); the
-        residual grid is ``Δ`` too (coarser ones ``Δ·2^j`` are options), except under ``max_error``.
+        residual grids are ``Δ/16 · 2^j``, ``j = 0..12`` (options), except under ``max_error``.
     smoothing : "auto" or float in [0, 1]
         Strength α of the decoder-side smoothing filter (0 = off).
     rate_distortion : bool
@@ -296,7 +296,8 @@ def analyse(mesh: Mesh, ratio: float = 0.2, *, max_error: float | None = None, k
                           residual_only=True)
         smoothing = 0.0
     else:
-        targets = Targets(step, step, ratio, rate_distortion=bool(rate_distortion))
+        targets = Targets(step, short_float(step / 2 ** RESIDUAL_FINER), ratio,
+                          rate_distortion=bool(rate_distortion))
     t = time.perf_counter()
     args = [(p, unit[p.vertices], pipeline, targets) for p in parts]
     tables = map_patches(analyse_patch, args, jobs=jobs, progress=progress, desc="compress")

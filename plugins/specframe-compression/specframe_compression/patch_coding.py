@@ -25,8 +25,8 @@ from specframe_compression.model import PatchCode
 from specframe_compression.patches import Patch
 from specframe_compression.pipeline import Pipeline
 from specframe_compression.rd import (
-    COEF_SHIFTS, RESIDUAL_SHIFTS, Base, PatchTable, _KG_FRACTIONS, _PREFIX_FRACTIONS, atom_bases, est_bits,
-    support_bits, tabulate,
+    COEF_SHIFTS, RESIDUAL_FINER, RESIDUAL_SHIFTS, Base, PatchTable, _KG_FRACTIONS, _PREFIX_FRACTIONS, atom_bases,
+    est_bits, support_bits, tabulate,
 )
 
 
@@ -119,7 +119,7 @@ def analyse_patch(patch: Patch, Y: np.ndarray, pipeline: Pipeline, targets: Targ
     t = time.perf_counter()
     res_shifts = targets.res_shifts
     if not targets.rate_distortion:
-        res_shifts = (0,) if bases[0].kind == "none" else ()
+        res_shifts = (RESIDUAL_FINER,) if bases[0].kind == "none" else ()  # its coordinates on the grid Δ
     table = tabulate(patch.index, Y, bases, plan, targets.res_step, res_shifts, m=m,
                      residual_only=targets.residual_only)
     stages["residual"] = time.perf_counter() - t

@@ -35,7 +35,10 @@ from specframe_compression.format.supports import support_contexts
 #: Coefficient grids tried: ``Δ · 2^s``.
 COEF_SHIFTS = (0, 1, 2, 3)
 #: Residual grids tried: ``Δ_r · 2^j`` (a file's ``--max-error`` allows only ``j = 0``).
-RESIDUAL_SHIFTS = tuple(range(9))
+RESIDUAL_SHIFTS = tuple(range(13))
+#: ``Δ_r = Δ / 2^RESIDUAL_FINER`` for the ratio and bpv targets: the residual grids run from 16 times
+#: finer than the coefficient grid (the error keeps falling past ``--bits``) to 256 times coarser.
+RESIDUAL_FINER = 4
 #: Bits of the per-patch mode record (base, counts, steps, predictor), roughly.
 MODE_BITS = 16.0
 #: The range of λ searched (squared unit-area error per bit).

@@ -88,9 +88,9 @@ _RD: dict = {}
 
 def _rd_sfc():
     """A file with every new section in use: atoms with residuals, residual-only patches with the
-    parallelogram predictor, per-context supports (a torus of 162 vertices at 40 bpv, 10-bit grid)."""
+    parallelogram predictor, per-context supports (a torus of 162 vertices at 60 bpv, 10-bit grid)."""
     if not _RD:
-        result = compress(shapes.torus(major_sections=18, minor_sections=9), bpv=40, bits=10, patch_size=40,
+        result = compress(shapes.torus(major_sections=18, minor_sections=9), bpv=60, bits=10, patch_size=40,
                           hausdorff=False)
         modes = {c.mode for c in result.codes}
         assert {"atoms+residual", "residual"} <= modes and any(c.predictor == 1 for c in result.codes)

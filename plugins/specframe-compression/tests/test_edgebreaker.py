@@ -223,10 +223,18 @@ def test_corrupt_data_raises_codec_error_only():
         except CodecError:
             continue
         assert G.ndim == 2 and G.shape[1] == 3 and (G.size == 0 or (G.min() >= 0 and G.max() < n))
+    # a closed mesh's symbols end the payload (no length is stored): truncations and extensions too
+    data = encode_traversal(*_ico(3)).data
+    for cut in range(len(data)):
+        with pytest.raises(CodecError):
+            decode_traversal(data[:cut])
+    for extra in (b"\x00", b"\x01", b"\xff\x00"):
+        with pytest.raises(CodecError):
+            decode_traversal(data + extra)
     with pytest.raises(CodecError, match="version 9"):
         decode_traversal(b"\x09\x00")
     with pytest.raises(CodecError, match="method 7"):
-        decode_traversal(b"\x01\x07")
+        decode_traversal(b"\x01\x70")
     with pytest.raises(CodecError, match="expected bytes"):
         decode_traversal("abc")
 
@@ -242,7 +250,7 @@ def test_every_symbol_coder_round_trips_and_refuses_corruption(coder):
     symbols, _, _ = _traverse(tab.V, tab.O, tab.n_fans + tab.n_loops)
     assert len(set(symbols)) == 5  # the genus-2 surface's string uses every symbol
     data = clers.encode_symbols(symbols, coder=coder)
-    assert data[0] == coder
+    assert data[0] >> 4 == coder
     assert clers.decode_symbols(ByteReader(data, "w"), "w") == symbols
     rng = np.random.default_rng(3)
     for cut in range(len(data)):
@@ -268,7 +276,7 @@ def test_the_previous_face_format_still_decodes():
     F, n = decode_faces(data)
     assert n == 7 and F.tolist() == [[0, 1, 2], [0, 2, 3], [3, 2, 4], [1, 0, 5]]
     # and inside a traversal payload (method "faces")
-    G, n = decode_traversal(b"\x01\x01" + data)
+    G, n = decode_traversal(b"\x01\x10" + data)
     assert n == 7 and np.array_equal(G, F)
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from specframe.errors import CodecError
 from specframe_compression.format.clers_context import VARIANTS, ReverseTracker, reverse_contexts, variant_table
 from specframe_compression.format.entropy import decode_ints, encode_ints
-from specframe_compression.format.rangecoder import MAX_PER_BYTE, AdaptiveModel, RangeDecoder, RangeEncoder
+from specframe_compression.format.rangecoder import INIT, MAX_PER_BYTE, STEP, AdaptiveModel, RangeDecoder, RangeEncoder
 from specframe_compression.format.varint import ByteReader, put_uvarint
 
 C, L, R, E, S = range(5)
@@ -298,13 +298,15 @@ def _encode_adaptive(symbols: list, order: int) -> bytes:
 
 
 def _kt_bits(ctx: np.ndarray, sym: np.ndarray) -> float:
-    """Ideal code length of ``sym`` under adaptive Krichevsky-Trofimov models per context ``ctx``."""
+    """Ideal code length of ``sym`` under the adaptive models of :mod:`~specframe_compression.format.rangecoder`
+    (Dirichlet estimators of parameter ``a = INIT / STEP``), one per context ``ctx``."""
     from scipy.special import gammaln
 
+    a = INIT / STEP
     _, cnt = np.unique(ctx * N_SYMBOLS + sym, return_counts=True)
     _, tot = np.unique(ctx, return_counts=True)
-    nats = (gammaln(tot + N_SYMBOLS / 2).sum() - tot.size * gammaln(N_SYMBOLS / 2)
-            - gammaln(cnt + 0.5).sum() + cnt.size * gammaln(0.5))
+    nats = (gammaln(tot + N_SYMBOLS * a).sum() - tot.size * gammaln(N_SYMBOLS * a)
+            - gammaln(cnt + a).sum() + cnt.size * gammaln(a))
     return float(nats / np.log(2))
 
 
@@ -338,13 +340,31 @@ def _decode_backwards(dec: RangeDecoder, n: int, variant: int) -> list:
     return out
 
 
-def encode_symbols(symbols: list, *, coder: int | None = None) -> bytes:
-    """``u8 coder | u8 parameter | payload``, the coder and its parameter chosen for the fewest bytes
-    (``coder`` forces one, for tests):
+def _options(symbols: list, sym: np.ndarray) -> tuple[list, list]:
+    """The adaptive coders' ``(ideal bits, coder, parameter)`` and the valence contexts."""
+    contexts = reverse_contexts(symbols)
+    full = np.asarray(contexts, dtype=np.int64)
+    options = [(_kt_bits(_contexts(sym, k), sym), 1, k) for k in range(1, MAX_ORDER + 1)]
+    options += [(_kt_bits(np.asarray(variant_table(v), dtype=np.int64)[full], sym), 2, v)
+                for v in range(len(VARIANTS))]
+    return options, contexts
+
+
+def estimate_bits(symbols: list) -> float:
+    """The ideal code length, in bits, of the best adaptive coder of :func:`encode_symbols`."""
+    if not symbols:
+        return 0.0
+    return min(_options(symbols, np.asarray(symbols, dtype=np.int64))[0])[0]
+
+
+def encode_symbols(symbols: list, *, last: bool = False, coder: int | None = None) -> bytes:
+    """``u8 16 · coder + parameter | payload``, the coder and its parameter chosen for the fewest
+    bytes (``coder`` forces one, for tests); with ``last`` (nothing follows in the payload) the
+    range-coded bytes run to the end and their length is not stored:
 
     * coder 0, parameter ``k ≤ 2``: ``5**k × (uvarint length | encode_ints stream)``, the symbols
       split by their ``k`` predecessors (C before the first);
-    * coder 1, parameter ``k ≤ 4``: ``uvarint count | uvarint length | range-coded bytes``
+    * coder 1, parameter ``k ≤ 4``: ``uvarint count | uvarint length (unless last) | range-coded bytes``
       (:mod:`~specframe_compression.format.rangecoder`), one adaptive model per context of ``k``
       predecessors;
     * coder 2, parameter = a context variant: as coder 1, but the symbols coded from the last to the
@@ -355,33 +375,30 @@ def encode_symbols(symbols: list, *, coder: int | None = None) -> bytes:
     """
     sym = np.asarray(symbols, dtype=np.int64)
     # split streams pay a table per context: only order 0
-    best = bytes([0, 0]) + _encode_static(sym, 0)
+    best = bytes([0]) + _encode_static(sym, 0)
     if sym.size and coder != 0:
-        contexts = reverse_contexts(symbols)
-        full = np.asarray(contexts, dtype=np.int64)
-        options = [(_kt_bits(_contexts(sym, k), sym), 1, k) for k in range(1, MAX_ORDER + 1)]
-        options += [(_kt_bits(np.asarray(variant_table(v), dtype=np.int64)[full], sym), 2, v)
-                    for v in range(len(VARIANTS))]
+        options, contexts = _options(symbols, sym)
         _, chosen, param = min(o for o in options if coder is None or o[1] == coder)
         payload = _encode_adaptive(symbols, param) if chosen == 1 else _encode_backwards(symbols, contexts, param)
-        head = bytearray([chosen, param])
+        head = bytearray([16 * chosen + param])
         put_uvarint(head, sym.size)
-        put_uvarint(head, len(payload))
+        if not last:
+            put_uvarint(head, len(payload))
         cand = bytes(head) + payload
         if sym.size <= MAX_PER_BYTE * len(payload) and (coder is not None or len(cand) < len(best)):
             best = cand
     return best
 
 
-def decode_symbols(rd: ByteReader, where: str) -> list:
-    """Inverse of :func:`encode_symbols`, reading from ``rd``; corrupt data raises CodecError."""
-    coder = rd.u8("the symbol coder")
-    order = rd.u8("the context order")
+def decode_symbols(rd: ByteReader, where: str, *, last: bool = False) -> list:
+    """Inverse of :func:`encode_symbols`, reading from ``rd`` (to its end when ``last``); corrupt
+    data raises CodecError."""
+    coder, order = divmod(rd.u8("the symbol coder"), 16)
     if coder > 2 or order > (MAX_STATIC_ORDER, MAX_ORDER, len(VARIANTS) - 1)[coder]:
         raise CodecError(f"{where}: traversal symbol coder {coder} of order {order} is unknown: the data is "
                          f"corrupt or from a newer specframe")
     if coder:
-        return _decode_adaptive(rd, order, where, backwards=coder == 2)
+        return _decode_adaptive(rd, order, where, backwards=coder == 2, last=last)
     streams = []
     for k in range(N_SYMBOLS ** order):
         length = rd.uvarint("a symbol stream length", len(rd.data))
@@ -405,9 +422,9 @@ def decode_symbols(rd: ByteReader, where: str) -> list:
     return out
 
 
-def _decode_adaptive(rd: ByteReader, order: int, where: str, backwards: bool = False) -> list:
+def _decode_adaptive(rd: ByteReader, order: int, where: str, backwards: bool, last: bool) -> list:
     n = rd.uvarint("the symbol count")
-    length = rd.uvarint("the range-coded length", len(rd.data))
+    length = len(rd.data) - rd.pos if last else rd.uvarint("the range-coded length", len(rd.data))
     if n > MAX_PER_BYTE * length:  # the encoder never writes more (see rangecoder.MAX_PER_BYTE)
         raise CodecError(f"{where}: {n} symbols cannot fit in {length} range-coded bytes: the data is corrupt")
     dec = RangeDecoder(rd.take(length, "the range-coded symbols"), f"{where} symbols")

@@ -22,10 +22,10 @@ after all the others. Every face array is accepted:
 Format (``uvarint`` = LEB128; streams are :func:`~specframe_compression.format.entropy.encode_ints`
 payloads, each preceded by its uvarint length)::
 
-    u8 version (1) | u8 method (0 edgebreaker, 1 faces)
-    method 1: an encode_faces payload
-    method 0: u8 sections (bit 0 pairs, 1 dummies, 2 identifications, 3 degenerate faces) |
-              uvarint n_vertices | uvarint n_components | CLERS symbols (clers.encode_symbols) |
+    u8 version (1) | u8 16 · method (0 edgebreaker, 1 faces) + sections
+    method 1 (sections 0): an encode_faces payload
+    method 0: sections: bit 0 explicit pairs, 1 dummies, 2 identifications, 3 degenerate faces |
+              uvarint n_vertices | uvarint n_components | CLERS symbols (clers.encode_symbols, to the end if no section) |
               the sections present, in that order: explicit pairs (2 streams: first position gaps,
               second - first), dummy labels (gaps), identifications (2 streams: split-label gaps of
               the copies, copy - original), the degenerate faces (an encode_faces payload, to the end)
@@ -55,6 +55,8 @@ _VERSION = 1
 _M_EDGEBREAKER, _M_FACES = 0, 1
 _METHODS = {_M_EDGEBREAKER: "edgebreaker", _M_FACES: "faces"}
 _MAX_VERTICES = 1 << 62
+_MAX_STARTS = 8          # traversal starts tried on a small mesh
+_START_BUDGET = 100_000  # faces traversed in all, over the starts tried
 
 
 @dataclass(frozen=True)
@@ -73,23 +75,27 @@ class TraversalCode:
     method: str
 
 
-def _traverse(V: np.ndarray, O: np.ndarray, n_classes: int) -> tuple[list, list, int]:
+def _traverse(V: np.ndarray, O: np.ndarray, n_classes: int, start: int = 0,
+              rotation: int = 0) -> tuple[list, list, int]:
     """Edgebreaker on a closed corner table: ``(symbols, tips, n_components)``; ``tips[k]`` is the
-    corner by which the k-th face is entered (the first corner of a component's first face)."""
-    Vl, Ol = V.tolist(), O.tolist()
+    corner by which the k-th face is entered (the first corner of a component's first face).
+
+    Components start at their first face in the order ``start, start + 1, …, start - 1`` (mod the
+    face count), at its corner ``rotation``."""
+    Vl, Ol = V.tolist(), O.tolist() if not isinstance(O, list) else O
     nf = len(Vl) // 3
     U = bytearray(nf)
     M = bytearray(n_classes)
     symbols: list = []
     tips: list = []
     n_comp = 0
-    for t0 in range(nf):
+    for t0 in [*range(start, nf), *range(start)]:
         if U[t0]:
             continue
         n_comp += 1
-        c0 = 3 * t0
+        c0 = 3 * t0 + rotation
         U[t0] = 1
-        M[Vl[c0]] = M[Vl[c0 + 1]] = M[Vl[c0 + 2]] = 1
+        M[Vl[3 * t0]] = M[Vl[3 * t0 + 1]] = M[Vl[3 * t0 + 2]] = 1
         tips.append(c0)
         stack: list = []
         c = Ol[c0]
@@ -174,8 +180,16 @@ def _gaps(sorted_values: np.ndarray) -> np.ndarray:
 def _encode_edgebreaker(F: np.ndarray, nv: int) -> tuple[bytes, np.ndarray, np.ndarray, int]:
     """``(data, vertex_order, faces, n_identifications + n_degenerate)``."""
     tab = closed_corner_table(F)
-    symbols, tips, n_comp = _traverse(tab.V, tab.O, tab.n_fans + tab.n_loops)
     T = tab.n_faces
+    # the traversal's start changes the string: try a few (as many as the face budget allows), keep the cheapest
+    trials = max(1, min(_MAX_STARTS, _START_BUDGET // max(T, 1)))
+    best = None
+    for j in range(trials):
+        run = _traverse(tab.V, tab.O, tab.n_fans + tab.n_loops, (j * T) // trials, j % 3)
+        bits = clers.estimate_bits(run[0]) if trials > 1 else 0.0
+        if best is None or bits < best[0]:
+            best = (bits, run)
+    symbols, tips, n_comp = best[1]
     tip = np.asarray(tips, dtype=np.int64).reshape(-1, 1)
     enc_of_dec = (tip - tip % 3 + (tip % 3 + np.arange(3)) % 3).reshape(-1)
     dec_of_enc = np.empty(3 * T, dtype=np.int64)
@@ -220,10 +234,10 @@ def _encode_edgebreaker(F: np.ndarray, nv: int) -> tuple[bytes, np.ndarray, np.n
     unused = np.flatnonzero(new_of_old < 0)
     order = np.concatenate([order, unused]).astype(np.int64)
     flags = (pairs.size > 0) | (dummies.size > 0) << 1 | (copies.size > 0) << 2 | (len(extra) > 0) << 3
-    buf = bytearray([_VERSION, _M_EDGEBREAKER, flags])
+    buf = bytearray([_VERSION, _M_EDGEBREAKER << 4 | flags])
     put_uvarint(buf, nv)
     put_uvarint(buf, n_comp)
-    buf += clers.encode_symbols(symbols)
+    buf += clers.encode_symbols(symbols, last=not flags)
     if pairs.size:
         _put_stream(buf, _gaps(pairs[:, 0]))
         _put_stream(buf, pairs[:, 1] - pairs[:, 0])
@@ -249,7 +263,7 @@ def encode_traversal(F, n_vertices: int) -> TraversalCode:
     data, order, faces, n_cut = _encode_edgebreaker(A, nv)
     method = _M_EDGEBREAKER
     if n_cut:  # a cut mesh: the order-preserving coder may be smaller
-        alt = bytes([_VERSION, _M_FACES]) + encode_faces(A, nv)
+        alt = bytes([_VERSION, _M_FACES << 4]) + encode_faces(A, nv)
         if len(alt) < len(data):
             data, order, faces, method = alt, np.arange(nv, dtype=np.int64), A, _M_FACES
     return TraversalCode(data, order, faces, _METHODS[method])
@@ -276,18 +290,15 @@ def decode_traversal(data: bytes, *, where: str = "<faces>") -> tuple[np.ndarray
     if version != _VERSION:
         raise CodecError(f"{where}: unknown traversal connectivity version {version} (this specframe reads "
                          f"{_VERSION}): the data is corrupt or from a newer specframe")
-    method = rd.u8("the connectivity method")
-    if method == _M_FACES:
+    method, flags = divmod(rd.u8("the connectivity method"), 16)
+    if method == _M_FACES and not flags:
         return decode_faces(rd.rest(), where=where)
     if method != _M_EDGEBREAKER:
-        raise CodecError(f"{where}: unknown connectivity method {method} (this specframe knows 0, 1): the data "
-                         f"is corrupt or from a newer specframe")
-    flags = rd.u8("the section flags")
-    if flags > 15:
-        raise CodecError(f"{where}: unknown connectivity sections {flags:#x}: the data is corrupt or from a newer specframe")
+        raise CodecError(f"{where}: unknown connectivity method {method}/{flags} (this specframe knows 0, 1): "
+                         f"the data is corrupt or from a newer specframe")
     nv = rd.uvarint("the vertex count", _MAX_VERTICES)
     n_comp = rd.uvarint("the component count", len(rd.data) * 8192 + 65536)
-    symbols = clers.decode_symbols(rd, where)
+    symbols = clers.decode_symbols(rd, where, last=not flags)
     if n_comp > len(symbols) or (symbols and not n_comp):
         raise CodecError(f"{where}: {n_comp} components for {len(symbols)} traversal symbols: the data is corrupt")
     none = np.zeros(0, dtype=np.int64)

@@ -3,14 +3,16 @@
 
 The coder is the carry-propagating range coder of LZMA (Pavlov), used with frequencies instead of
 binary probabilities: 32-bit ``range``, a 33-bit ``low`` whose carry goes into the cached byte,
-renormalization by bytes below ``2**24``, 5 bytes flushed at the end. A symbol ``s`` with
+renormalization by bytes below ``2**24``; the first byte (always 0) and the 3 final zero bytes of
+the flush are not stored (the decoder reads zeros past the end). A symbol ``s`` with
 cumulative frequency ``start``, frequency ``size`` and total ``total ≤ 2**13`` narrows the range to
 ``r = range // total``: ``low += r · start``, ``range = r · size``.
 
 The model (one per context) starts every symbol at frequency :data:`INIT` and adds :data:`STEP`
 to the coded one; when the total passes ``2**13`` all frequencies are halved (rounding up), so
-old statistics fade. With ``INIT / STEP = 1/2`` this is the Krichevsky–Trofimov estimator until
-the first halving.
+old statistics fade. Until the first halving this is the Dirichlet estimator with parameter
+``INIT / STEP = 1/4`` (Krichevsky–Trofimov's is 1/2; the CLERS statistics are skewed enough that
+1/4 codes them in slightly fewer bits).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from specframe.errors import CodecError
 TOP = 1 << 24
 MASK32 = 0xFFFFFFFF
 INIT = 1
-STEP = 2
+STEP = 4
 MAX_TOTAL = 1 << 13
 #: a symbol costs at least -log2(1 - 4 / MAX_TOTAL) bits (every frequency stays ≥ 1): the most
 #: symbols of a 5-letter alphabet one byte can hold
@@ -85,21 +87,24 @@ class RangeEncoder:
         model.update(s)
 
     def finish(self) -> bytes:
+        """The bytes: any value in ``[low, low + range)`` ends the stream, so the one with the low
+        24 bits clear is written and its 3 zero bytes are dropped (the decoder reads zeros past the
+        end), and so is the first byte, always 0."""
+        self.low = (self.low + TOP - 1) & ~(TOP - 1)  # < low + range, as range >= TOP
         for _ in range(5):
             self._shift_low()
-        return bytes(self.out)
+        out = self.out
+        assert out[0] == 0 and not any(out[-3:]), "the range coder's first and last 3 bytes are 0"
+        return bytes(out[1:-3])
 
 
 class RangeDecoder:
     """Decode what :class:`RangeEncoder` wrote; corrupt or truncated data raises CodecError."""
 
     def __init__(self, data: bytes, where: str):
-        if len(data) < 5 or data[0] != 0:
-            raise CodecError(f"{where}: the range-coded stream is truncated or corrupt (it starts with "
-                             f"{data[:1].hex() or 'nothing'}, 5 bytes from 00 expected)")
         self.data = data
-        self.pos = 5
-        self.code = int.from_bytes(data[1:5], "big")
+        self.pos = 4
+        self.code = int.from_bytes(data[:4].ljust(4, b"\0"), "big")
         self.range = MASK32
         self.where = where
 
@@ -118,15 +123,16 @@ class RangeDecoder:
         self.range = r * f[s]
         while self.range < TOP:
             self.range <<= 8
-            if self.pos >= len(self.data):
-                raise CodecError(f"{self.where}: the range-coded stream is truncated at byte {self.pos}")
-            self.code = ((self.code << 8) | self.data[self.pos]) & MASK32
-            self.pos += 1
+            pos = self.pos
+            self.code = ((self.code << 8) | (self.data[pos] if pos < len(self.data) else 0)) & MASK32
+            self.pos = pos + 1
         model.update(s)
         return s
 
     def check_end(self) -> None:
-        """Refuse bytes left after the last symbol (the encoder's flush ends the stream)."""
-        if self.pos != len(self.data):
-            raise CodecError(f"{self.where}: {len(self.data) - self.pos} bytes left after the range-coded symbols: "
-                             f"the data is corrupt")
+        """Refuse a stream that does not end where the last symbol leaves the decoder: the encoder
+        stores exactly the bytes read but the final 3 zeros, so a truncated or extended stream is
+        refused (unless its symbols happen to need exactly that many bytes)."""
+        if self.pos != len(self.data) + 3:
+            raise CodecError(f"{self.where}: the range-coded stream has {len(self.data)} bytes, its symbols need "
+                             f"{self.pos - 3}: the data is truncated or corrupt")

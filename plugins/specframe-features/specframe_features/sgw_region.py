@@ -106,7 +106,8 @@ class SGWRegion(RegionDescriptor):
     def _dimension(self, field: BiharmonicField, prepared: _Prepared) -> int:
         return self.n_bands * (prepared.magnitudes.shape[0] + 1 + self.bins)
 
-    #: Regions per vectorized block: the face gather holds ``block_rows × f × 3`` distances.
+    #: Regions per vectorized block of nearby centres (their distances: ``block_rows ×`` the block's vertex
+    #: union; larger blocks have larger unions, smaller ones more per-block overhead).
     block_rows = 32
     local_rows = True
 

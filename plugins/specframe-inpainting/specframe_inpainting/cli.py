@@ -57,7 +57,8 @@ methods (what each is best at, docs/benchmarks.md#inpainting):
                   surface measured on cut disks; pure Python, any mesh
   cgal            CGAL's triangulate_refine_and_fair_hole (pip install cgal; manifold meshes only)
   joint           the same patches, the inserted vertices by the joint recovery (one local patch per hole)
-  sparse          the dissertation's sparse recovery; sparse_smooth; thin_plate (uniform bi-Laplacian) Every filled hole is checked: no boundary edge left, manifold,
+  sparse          the dissertation's sparse recovery; sparse_smooth; thin_plate (uniform bi-Laplacian)
+Every filled hole is checked: no boundary edge left, manifold,
 no self-intersection; a hole that fails is reported with its size and place and left open."""
 
 

@@ -229,8 +229,8 @@ def joint_estimate(faces, n: int, known: np.ndarray, XK: np.ndarray, Phi: np.nda
         rhos = (float(ratio),) if ratio is not None else tuple(ratio_grid)
         cands = [None, HARMONIC] + [(a, r) for a in l2s for r in rhos]
         errors = _cross_validate(problem, known, XK, cands, folds, holdout, seed)
-        scores = [float(e.mean()) for e in errors]
-        best = min(range(len(cands)), key=lambda i: scores[i])
+        scores = [float(e.mean()) if e.size else float("inf") for e in errors]
+        best = min(range(len(cands)), key=lambda i: scores[i]) if errors[0].size else 0
         if best:  # any other candidate must beat thin-plate by more than the noise
             d = errors[0] - errors[best]
             if d.mean() <= SIGNIFICANCE * d.std(ddof=1) / np.sqrt(max(d.size, 2)):
@@ -315,14 +315,29 @@ def held_back_sets(faces, n: int, known: np.ndarray, folds: int, holdout: float,
     return sets
 
 
+def _keep_anchored(faces, n: int, known: np.ndarray, sets: list[np.ndarray]) -> list[np.ndarray]:
+    """Each set without the vertices whose holding back would leave a component with no known vertex."""
+    from specframe_inpainting.baselines import _components
+
+    _, labels = _components(np.asarray(faces, dtype=np.int64).reshape(-1, 3), n)
+    total = np.bincount(labels[known], minlength=labels.max() + 1)
+    out = []
+    for held in sets:
+        left = total - np.bincount(labels[held], minlength=total.size)
+        out.append(held[left[labels[held]] > 0])
+    return out
+
+
 def _cross_validate(problem: JointProblem, known, XK, cands, folds: int, holdout: float, seed: int) -> list[np.ndarray]:
     """The squared error of each candidate at every held-back vertex of every fold (module doc)."""
     K = np.flatnonzero(known)
     position = np.full(known.size, -1, dtype=np.int64)
     position[K] = np.arange(K.size)
     G_all = gram(problem.Phi[K])
-    errors: list[list[np.ndarray]] = [[] for _ in cands]
-    for held_ids in held_back_sets(problem.faces, problem.n, known, folds, holdout, seed):
+    errors: list[list[np.ndarray]] = [[np.zeros(0)] for _ in cands]
+    sets = _keep_anchored(problem.faces, problem.n, known, held_back_sets(problem.faces, problem.n, known, folds,
+                                                                       holdout, seed))
+    for held_ids in (h for h in sets if h.size):
         held = position[held_ids]
         keep = np.ones(K.size, dtype=bool)
         keep[held] = False

@@ -156,13 +156,14 @@ def test_a_component_without_a_known_vertex_is_refused_the_same_way_before_any_s
         "component")
 
 
-def test_the_sparse_method_no_longer_puts_an_unanchored_component_at_the_origin():
+@pytest.mark.parametrize("method", ["sparse", "joint"])
+def test_the_sparse_method_no_longer_puts_an_unanchored_component_at_the_origin(method):
     mesh = shapes.two_spheres(1)
     known = np.arange(mesh.n_vertices) < 42
     with pytest.raises(ParameterError, match="has no known vertex"):
-        inpaint(mesh, known)
-    known[60] = True  # one known vertex anchors the second sphere
-    result = inpaint(mesh, known, truth=mesh.vertices)
+        inpaint(mesh, known, method=method)
+    known[60] = True  # one known vertex anchors the second sphere (cross-validation never holds it back)
+    result = inpaint(mesh, known, method=method, truth=mesh.vertices)
     assert result.report.n_unknown == 41 and np.isfinite(result.report.rmse)
 
 

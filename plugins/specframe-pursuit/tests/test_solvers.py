@@ -18,7 +18,7 @@ from specframe.plugin import registry
 from specframe.errors import ParameterError, ResourceLimitError
 from specframe.plugin.interfaces import SparseCode
 
-from specframe_pursuit import MP, OMP, ORMP, SMP, SOMP, SORMP, L1, PursuitWarning, SklearnLassoLars, SklearnOMP, Truncation
+from specframe_pursuit import CD, MP, OMP, ORMP, SMP, SOMP, SORMP, L1, PursuitWarning, SklearnLassoLars, SklearnOMP, Truncation
 
 sklearn_lm = pytest.importorskip("sklearn.linear_model")
 
@@ -464,7 +464,7 @@ def test_parameter_errors():
 
 def test_registry_names_and_entry_points():
     expected = {"mp": MP, "omp": OMP, "smp": SMP, "somp": SOMP, "l1": L1, "sklearn_omp": SklearnOMP,
-                "sklearn_lasso_lars": SklearnLassoLars, "ormp": ORMP, "sormp": SORMP, "truncation": Truncation}
+                "sklearn_lasso_lars": SklearnLassoLars, "ormp": ORMP, "sormp": SORMP, "truncation": Truncation, "cd": CD}
     pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
     eps = pyproject["project"]["entry-points"]["specframe.solvers"]
     assert set(eps) == set(expected)

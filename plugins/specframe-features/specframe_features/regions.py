@@ -137,14 +137,10 @@ def row_key(descriptor, centres: np.ndarray) -> dict:
             "centres": hashlib.sha256(np.ascontiguousarray(centres, dtype=np.int64).tobytes()).hexdigest()}
 
 
-def region_masks(field: BiharmonicField, centres, radius: float, local: bool = True) -> np.ndarray:
-    """``(p, ⌈n/8⌉) uint8``: the vertex sets of the regions of ``radius`` around ``centres``, packed as bits
-    (``local``: from region-local blocks, else from the whole field's distances)."""
+def region_masks(field: BiharmonicField, centres, radius: float) -> np.ndarray:
+    """``(p, ⌈n/8⌉) uint8``: the vertex sets of the regions of ``radius`` around ``centres``, packed as bits,
+    from region-local blocks (:mod:`specframe_features.neighbourhoods`; any descriptor's regions)."""
     n = field.n_vertices
-    if not local:
-        return np.vstack([np.packbits(block <= scopes[:, None], axis=1)
-                          for _, block, _, scopes in region_blocks(field, centres, radius)] or
-                         [np.empty((0, (n + 7) // 8), np.uint8)])
     c = check_centres(centres, n)
     masks = np.empty((c.size, (n + 7) // 8), np.uint8)
     for block in Neighbourhoods.of(field).blocks(c, radius, 64):
@@ -227,7 +223,7 @@ class RegionDescriptor(Descriptor):
         rows = cached_arrays(field.shape, "region_rows", row_key(self, c), compute,
                              {"rows": (c.size, self._dimension(field, prepared))})["rows"]
         masks = made.get("masks")
-        return rows, masks if masks is not None else region_masks(field, c, self.radius, self.local_rows)
+        return rows, masks if masks is not None else region_masks(field, c, self.radius)
 
     def _rows_and_masks(self, field: BiharmonicField, prepared, centres) -> tuple[np.ndarray, np.ndarray]:
         if self.local_rows:

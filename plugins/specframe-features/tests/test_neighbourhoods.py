@@ -10,7 +10,7 @@ from specframe.mesh.generators import from_spec
 from specframe_features import contours as ct
 from specframe_features.field import BiharmonicField
 from specframe_features.neighbourhoods import Neighbourhoods, local_faces
-from specframe_features.regions import region_blocks
+from specframe_features.regions import region_blocks, region_masks
 from specframe_features.sgw_region import SGWRegion
 
 
@@ -92,3 +92,4 @@ def test_local_rows_and_masks_equal_the_whole_field_computation(bumpy, radius):
         full_masks.append(np.packbits(block <= scopes[:, None], axis=1))
     np.testing.assert_allclose(rows, np.vstack(full_rows), rtol=1e-10, atol=1e-12)
     np.testing.assert_array_equal(masks, np.vstack(full_masks))
+    np.testing.assert_array_equal(region_masks(field, centres, radius), np.vstack(full_masks))

@@ -152,7 +152,8 @@ def test_a_handle_costs_a_few_explicit_pairs(monkeypatch):
 
     def counting(*args):
         pairs = real(*args)
-        counts.append(len(pairs))
+        if len(args) == 3:  # not the second call, which starts from the handles' cut edges
+            counts.append(len(pairs))
         return pairs
 
     monkeypatch.setattr(clers, "explicit_pairs", counting)
@@ -160,6 +161,10 @@ def test_a_handle_costs_a_few_explicit_pairs(monkeypatch):
         _round_trip(F, n)
     # genus 1, genus 2, genus 0: the stack rule zips everything else
     assert counts[0] <= 4 and counts[1] <= 8 and counts[2] == 0, counts
+    # listing the handles' cut edges for the valence contexts pays on a torus (method 2)
+    F, n = _grid(40, 24, True, True)
+    data = encode_traversal(F, n).data
+    assert data[1] >> 4 == 2 and 8 * len(data) / n < 1.0
 
 
 @pytest.mark.parametrize("name", ["edge3", "bowtie", "mobius", "duplicate", "degenerate", "flipped"])
@@ -223,14 +228,24 @@ def test_corrupt_data_raises_codec_error_only():
         except CodecError:
             continue
         assert G.ndim == 2 and G.shape[1] == 3 and (G.size == 0 or (G.min() >= 0 and G.max() < n))
-    # a closed mesh's symbols end the payload (no length is stored): truncations and extensions too
-    data = encode_traversal(*_ico(3)).data
-    for cut in range(len(data)):
-        with pytest.raises(CodecError):
-            decode_traversal(data[:cut])
-    for extra in (b"\x00", b"\x01", b"\xff\x00"):
-        with pytest.raises(CodecError):
-            decode_traversal(data + extra)
+    # a closed mesh's symbols end the payload (no length is stored): truncations and extensions too;
+    # the torus lists its handles' edges before the symbols (method 2)
+    for F, n in (_ico(3), _grid(12, 9, True, True)):
+        data = encode_traversal(F, n).data
+        for cut in range(len(data)):
+            with pytest.raises(CodecError):
+                decode_traversal(data[:cut])
+        for extra in (b"\x00", b"\x01", b"\xff\x00"):
+            with pytest.raises(CodecError):
+                decode_traversal(data + extra)
+        for _ in range(100):
+            b = bytearray(data)
+            b[rng.integers(len(b))] ^= 1 << int(rng.integers(8))
+            try:
+                G, n2 = decode_traversal(bytes(b))
+            except CodecError:
+                continue
+            assert G.ndim == 2 and (G.size == 0 or (G.min() >= 0 and G.max() < n2))
     with pytest.raises(CodecError, match="version 9"):
         decode_traversal(b"\x09\x00")
     with pytest.raises(CodecError, match="method 7"):

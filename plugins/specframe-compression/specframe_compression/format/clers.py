@@ -37,12 +37,13 @@ MAX_STATIC_ORDER = 2
 MAX_ORDER = 4
 
 
-def spanning_tree(symbols: list, n_components: int, where: str) -> tuple[list, list, list, list]:
-    """The tree of faces spelled by ``symbols``: ``(O, tour, opens, starts)``.
+def spanning_tree(symbols: list, n_components: int, where: str) -> tuple[list, list, list, list, list]:
+    """The tree of faces spelled by ``symbols``: ``(O, tour, opens, starts, faces)``.
 
     ``O`` (3T,) list: the opposite corner across each tree edge, -1 on free edges; ``tour``: the
     free corners (a corner stands for the edge it faces) in tour order; ``opens``: 1 where that
-    edge opens a cut edge; ``starts``: where each component's free edges begin in the tour. ``T = len(symbols) + n_components``. Symbols that do not spell exactly
+    edge opens a cut edge; ``starts``: where each component's free edges begin in the tour;
+    ``faces``: the face of each symbol (the components' first faces have none). ``T = len(symbols) + n_components``. Symbols that do not spell exactly
     ``n_components`` trees raise CodecError.
     """
     n_faces = len(symbols) + n_components
@@ -50,6 +51,7 @@ def spanning_tree(symbols: list, n_components: int, where: str) -> tuple[list, l
     tour: list = []
     opens: list = []
     starts: list = []
+    faces: list = []
     t = i = 0
     ns = len(symbols)
     for _ in range(n_components):
@@ -65,6 +67,7 @@ def spanning_tree(symbols: list, n_components: int, where: str) -> tuple[list, l
             s = symbols[i]
             i += 1
             cu = 3 * t
+            faces.append(t)
             t += 1
             O[cu] = parent
             O[parent] = cu
@@ -106,7 +109,7 @@ def spanning_tree(symbols: list, n_components: int, where: str) -> tuple[list, l
     if i != ns:
         raise CodecError(f"{where}: {ns - i} traversal symbols after the last of {n_components} components: "
                          f"the data is corrupt")
-    return O, tour, opens, starts
+    return O, tour, opens, starts, faces
 
 
 def _cycle_matching(opens: list, starts: list, pairs: list) -> tuple[list, int]:
@@ -189,7 +192,7 @@ def _crossing_edges(opens: list, partner: list) -> set:
     return {p for p in range(len(opens)) if dead[p]}
 
 
-def _greedy_pairs(opens: list, starts: list, partner: list, crossing: set, look: int) -> list:
+def _greedy_pairs(opens: list, starts: list, partner: list, crossing: set, look: int, initial: list) -> list:
     """One greedy run of :func:`explicit_pairs`; ``look > 0`` also tries ``look`` evenly spaced
     candidates each round and keeps the one that leaves the fewest wrong edges."""
 
@@ -197,7 +200,7 @@ def _greedy_pairs(opens: list, starts: list, partner: list, crossing: set, look:
         match, _ = _cycle_matching(opens, starts, sorted(pairs))
         return [p for p, m in enumerate(match) if m != partner[p]]
 
-    pairs: list = []
+    pairs: list = list(initial)
     wrong = wrong_after(pairs)
     for rounds in range(len(opens) + 1):
         if not wrong:
@@ -226,7 +229,12 @@ def _greedy_pairs(opens: list, starts: list, partner: list, crossing: set, look:
     raise AssertionError("explicit_pairs did not converge")  # each round adds a pair: unreachable
 
 
-def explicit_pairs(opens: list, starts: list, partner: list) -> list:
+def crossing_pairs(opens: list, partner: list) -> list:
+    """The pairs ``(p, q)``, ``p < q``, of the edges :func:`_crossing_edges` finds (sorted)."""
+    return sorted({(min(p, partner[p]), max(p, partner[p])) for p in _crossing_edges(opens, partner)})
+
+
+def explicit_pairs(opens: list, starts: list, partner: list, initial: list = ()) -> list:
     """The explicit pairs ``(p, q)``, ``p < q``, of tour positions (sorted) with which the gluing of
     :func:`glue_free_edges` equals the true gluing ``partner`` (an involution of tour positions).
 
@@ -235,12 +243,13 @@ def explicit_pairs(opens: list, starts: list, partner: list) -> list:
     glued, the rest of the cut zips by the stack rule, so a handle costs about two pairs. When that
     needs more than 4 pairs, a second run also tries 5 more candidates per round and keeps the
     one leaving the fewest wrong edges; the shorter list wins. After 16 rounds all wrong edges are
-    taken at once (meshes with many handles or cuts).
+    taken at once (meshes with many handles or cuts). ``initial``: pairs taken from the start (and
+    returned too).
     """
     crossing = _crossing_edges(opens, partner)
-    pairs = _greedy_pairs(opens, starts, partner, crossing, 0)
-    if len(pairs) > 4:
-        other = _greedy_pairs(opens, starts, partner, crossing, 5)
+    pairs = _greedy_pairs(opens, starts, partner, crossing, 0, initial)
+    if len(pairs) > 4 + len(initial):
+        other = _greedy_pairs(opens, starts, partner, crossing, 5, initial)
         if len(other) < len(pairs):
             pairs = other
     return pairs
@@ -323,8 +332,8 @@ def _encode_backwards(symbols: list, contexts: list, variant: int) -> bytes:
     return enc.finish()
 
 
-def _decode_backwards(dec: RangeDecoder, n: int, variant: int) -> list:
-    tr = ReverseTracker(n)
+def _decode_backwards(dec: RangeDecoder, n: int, variant: int, pairs: dict | None) -> list:
+    tr = ReverseTracker(n, pairs)
     context, push = tr.context, tr.push
     lut = variant_table(variant)
     models: dict = {}
@@ -340,9 +349,9 @@ def _decode_backwards(dec: RangeDecoder, n: int, variant: int) -> list:
     return out
 
 
-def _options(symbols: list, sym: np.ndarray) -> tuple[list, list]:
+def _options(symbols: list, sym: np.ndarray, pairs: dict | None = None) -> tuple[list, list]:
     """The adaptive coders' ``(ideal bits, coder, parameter)`` and the valence contexts."""
-    contexts = reverse_contexts(symbols)
+    contexts = reverse_contexts(symbols, pairs)
     full = np.asarray(contexts, dtype=np.int64)
     options = [(_kt_bits(_contexts(sym, k), sym), 1, k) for k in range(1, MAX_ORDER + 1)]
     options += [(_kt_bits(np.asarray(variant_table(v), dtype=np.int64)[full], sym), 2, v)
@@ -357,7 +366,8 @@ def estimate_bits(symbols: list) -> float:
     return min(_options(symbols, np.asarray(symbols, dtype=np.int64))[0])[0]
 
 
-def encode_symbols(symbols: list, *, last: bool = False, coder: int | None = None) -> bytes:
+def encode_symbols(symbols: list, *, last: bool = False, coder: int | None = None,
+                   pairs: dict | None = None) -> bytes:
     """``u8 16 · coder + parameter | payload``, the coder and its parameter chosen for the fewest
     bytes (``coder`` forces one, for tests); with ``last`` (nothing follows in the payload) the
     range-coded bytes run to the end and their length is not stored:
@@ -368,7 +378,8 @@ def encode_symbols(symbols: list, *, last: bool = False, coder: int | None = Non
       (:mod:`~specframe_compression.format.rangecoder`), one adaptive model per context of ``k``
       predecessors;
     * coder 2, parameter = a context variant: as coder 1, but the symbols coded from the last to the
-      first with the valence contexts of :mod:`~specframe_compression.format.clers_context`.
+      first with the valence contexts of :mod:`~specframe_compression.format.clers_context`
+      (given the explicitly glued edges ``pairs``, which the decoder must be given too).
 
     Coder 0 (order 0) is always tried (lzma may win on very regular strings); of the adaptive
     coders and parameters only the one with the smallest ideal code length is run.
@@ -377,7 +388,7 @@ def encode_symbols(symbols: list, *, last: bool = False, coder: int | None = Non
     # split streams pay a table per context: only order 0
     best = bytes([0]) + _encode_static(sym, 0)
     if sym.size and coder != 0:
-        options, contexts = _options(symbols, sym)
+        options, contexts = _options(symbols, sym, pairs)
         _, chosen, param = min(o for o in options if coder is None or o[1] == coder)
         payload = _encode_adaptive(symbols, param) if chosen == 1 else _encode_backwards(symbols, contexts, param)
         head = bytearray([16 * chosen + param])
@@ -390,7 +401,7 @@ def encode_symbols(symbols: list, *, last: bool = False, coder: int | None = Non
     return best
 
 
-def decode_symbols(rd: ByteReader, where: str, *, last: bool = False) -> list:
+def decode_symbols(rd: ByteReader, where: str, *, last: bool = False, pairs: dict | None = None) -> list:
     """Inverse of :func:`encode_symbols`, reading from ``rd`` (to its end when ``last``); corrupt
     data raises CodecError."""
     coder, order = divmod(rd.u8("the symbol coder"), 16)
@@ -398,7 +409,7 @@ def decode_symbols(rd: ByteReader, where: str, *, last: bool = False) -> list:
         raise CodecError(f"{where}: traversal symbol coder {coder} of order {order} is unknown: the data is "
                          f"corrupt or from a newer specframe")
     if coder:
-        return _decode_adaptive(rd, order, where, backwards=coder == 2, last=last)
+        return _decode_adaptive(rd, order, where, backwards=coder == 2, last=last, pairs=pairs)
     streams = []
     for k in range(N_SYMBOLS ** order):
         length = rd.uvarint("a symbol stream length", len(rd.data))
@@ -422,14 +433,15 @@ def decode_symbols(rd: ByteReader, where: str, *, last: bool = False) -> list:
     return out
 
 
-def _decode_adaptive(rd: ByteReader, order: int, where: str, backwards: bool, last: bool) -> list:
+def _decode_adaptive(rd: ByteReader, order: int, where: str, backwards: bool, last: bool,
+                     pairs: dict | None = None) -> list:
     n = rd.uvarint("the symbol count")
     length = len(rd.data) - rd.pos if last else rd.uvarint("the range-coded length", len(rd.data))
     if n > MAX_PER_BYTE * length:  # the encoder never writes more (see rangecoder.MAX_PER_BYTE)
         raise CodecError(f"{where}: {n} symbols cannot fit in {length} range-coded bytes: the data is corrupt")
     dec = RangeDecoder(rd.take(length, "the range-coded symbols"), f"{where} symbols")
     if backwards:
-        out = _decode_backwards(dec, n, order)
+        out = _decode_backwards(dec, n, order, pairs)
         dec.check_end()
         return out
     mod = N_SYMBOLS ** order

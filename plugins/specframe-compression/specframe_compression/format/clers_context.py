@@ -15,7 +15,9 @@ The context of symbol ``i`` is that count, capped (:data:`VARIANTS`), for the tw
 coders use. Only the string is used, so the encoder (which runs the tracker on its final string)
 and the decoder (which runs it while decoding backwards) see the same contexts; the tracker may
 miss gluings decided outside a piece, which costs bits, never correctness. Components' first faces
-and explicit pairs are ignored.
+are ignored. On a surface with handles the cuts of the handles cross, and the local rule would glue
+them wrongly, and everything after; so a file may list them (``pairs``: their free edges by face
+and side), and the tracker leaves them out of the words and glues them itself.
 """
 
 from __future__ import annotations
@@ -43,7 +45,12 @@ class ReverseTracker:
     """The pieces of a CLERS suffix (see the module docstring): :meth:`context` gives the context
     of the next symbol, :meth:`push` adds face ``i`` with its symbol (read backwards)."""
 
-    def __init__(self, n_symbols: int):
+    def __init__(self, n_symbols: int, pairs: dict | None = None):
+        """``pairs``: free edges glued explicitly (``2 · i + side``, side 0 the right edge of face
+        ``i``, 1 the left) mapped to their partners; they stay out of the pieces' words, and are
+        glued when both exist (the handles' cuts, see the module docstring)."""
+        pairs = pairs or {}
+        created: set = set()
         parent = list(range(3 * n_symbols))
         size = [1] * (3 * n_symbols)
         pieces: list = []  # (root face, opening edges, closing edges): corners, in tour order
@@ -79,14 +86,27 @@ class ReverseTracker:
                 ctx = 0
             return (ctx * 5 + hist[0]) * 5 + hist[1]
 
+        def kept(x: int) -> bool:
+            """Whether the free edge facing corner ``x`` joins a word (else it is glued explicitly)."""
+            e = 2 * (x // 3) + x % 3 - 1
+            q = pairs.get(e)
+            if q is None:
+                return True
+            if q in created:
+                glue(x, 3 * (q >> 1) + 1 + (q & 1))
+            created.add(e)
+            return False
+
         def push(i: int, s: int) -> None:
             c = 3 * i
             if s == 3 or not pieces or (s == 4 and len(pieces) < 2):  # E (or a string no tree spells)
-                pieces.append((i, deque(), deque((c + 1, c + 2))))
+                pieces.append((i, deque(), deque(x for x in (c + 1, c + 2) if kept(x))))
             elif s == 2:  # R: right edge closing, then the top piece as the left subtree
                 root, lo, lc = pieces.pop()
                 glue(c + 2, 3 * root)
-                if lo:
+                if not kept(c + 1):
+                    pass
+                elif lo:
                     glue(lo.popleft(), c + 1)
                 else:
                     lc.appendleft(c + 1)
@@ -112,7 +132,9 @@ class ReverseTracker:
             else:  # C (left edge opens a cut) or L (closes one), after the top piece
                 root, lo, lc = pieces.pop()
                 glue(c + 1, 3 * root)
-                if s == 1:
+                if not kept(c + 2):
+                    pass
+                elif s == 1:
                     lc.append(c + 2)
                 elif lc:
                     glue(c + 2, lc.pop())
@@ -125,10 +147,10 @@ class ReverseTracker:
         self.push = push
 
 
-def reverse_contexts(symbols: list) -> list:
+def reverse_contexts(symbols: list, pairs: dict | None = None) -> list:
     """The context (0..N_CONTEXTS-1) of each symbol, as the backward reader sees it."""
     n = len(symbols)
-    tr = ReverseTracker(n)
+    tr = ReverseTracker(n, pairs)
     context, push = tr.context, tr.push
     out = [0] * n
     for i in range(n - 1, -1, -1):

@@ -29,6 +29,11 @@ payloads, each preceded by its uvarint length)::
               the sections present, in that order: explicit pairs (2 streams: first position gaps,
               second - first), dummy labels (gaps), identifications (2 streams: split-label gaps of
               the copies, copy - original), the degenerate faces (an encode_faces payload, to the end)
+    method 2: as method 0 with, before the symbols, the handle edges: 2 streams, the gaps of the
+              first edges ``2 · symbol + side`` and the differences of ``second - first``; the
+              backward valence contexts leave them out and glue them (clers_context), and the
+              gluing takes them as explicit pairs besides those of the section. Tried when a mesh
+              needs explicit pairs (handles, cuts); the smaller of methods 0 and 2 is kept.
 
 Labels. *A-labels* number the vertices of the closed table (dummies included) in the order of first
 appearance over the decoded faces' corners; dropping the dummies gives *split labels*; dropping the
@@ -52,8 +57,8 @@ from specframe_compression.format.entropy import decode_ints, encode_ints
 from specframe_compression.format.varint import ByteReader, put_uvarint
 
 _VERSION = 1
-_M_EDGEBREAKER, _M_FACES = 0, 1
-_METHODS = {_M_EDGEBREAKER: "edgebreaker", _M_FACES: "faces"}
+_M_EDGEBREAKER, _M_FACES, _M_HANDLES = 0, 1, 2
+_METHODS = {_M_EDGEBREAKER: "edgebreaker", _M_FACES: "faces", _M_HANDLES: "edgebreaker"}
 _MAX_VERTICES = 1 << 62
 _MAX_STARTS = 8          # traversal starts tried on a small mesh
 _START_BUDGET = 100_000  # faces traversed in all, over the starts tried
@@ -177,6 +182,52 @@ def _gaps(sorted_values: np.ndarray) -> np.ndarray:
     return np.diff(sorted_values, prepend=0) if sorted_values.size else sorted_values
 
 
+def _handle_pairs(opens, starts, partner, tour_a, sym_face, n_sym, T):
+    """``(explicit pairs, tracker pairs)`` of method 2, or None: the crossing cuts' edges between
+    two non-first faces, by face and side (``2 · symbol + side``), and the tour-position pairs the
+    gluing still needs besides them."""
+    sym_of_face = np.full(T, -1, dtype=np.int64)
+    sym_of_face[np.asarray(sym_face, dtype=np.int64)] = np.arange(n_sym)
+    cross = np.asarray(clers.crossing_pairs(opens, partner), dtype=np.int64).reshape(-1, 2)
+    corner = tour_a[cross]
+    sym = sym_of_face[corner // 3]
+    keep = (sym >= 0).all(axis=1)
+    if not keep.any():
+        return None
+    ids = np.sort(2 * sym[keep] + corner[keep] % 3 - 1, axis=1)
+    ids = ids[np.argsort(ids[:, 0], kind="stable")]
+    initial = [tuple(p) for p in cross[keep].tolist()]
+    extra = sorted(set(clers.explicit_pairs(opens, starts, partner, initial)) - set(initial))
+    return np.asarray(extra, dtype=np.int64).reshape(-1, 2), ids
+
+
+def _serialize(nv, n_comp, symbols, pairs, handles, streams) -> bytes:
+    """The method 0 (``handles`` None) or 2 payload; ``streams``: dummies, copies, originals and the
+    degenerate faces' payload."""
+    dummies, copies, originals, extra = streams
+    flags = (pairs.size > 0) | (dummies.size > 0) << 1 | (copies.size > 0) << 2 | (len(extra) > 0) << 3
+    method = _M_EDGEBREAKER if handles is None else _M_HANDLES
+    buf = bytearray([_VERSION, method << 4 | flags])
+    put_uvarint(buf, nv)
+    put_uvarint(buf, n_comp)
+    tracker = None
+    if handles is not None:
+        _put_stream(buf, _gaps(handles[:, 0]))
+        _put_stream(buf, _gaps(handles[:, 1] - handles[:, 0]))  # the cuts run side by side: lengths vary slowly
+        tracker = {**dict(handles.tolist()), **dict(handles[:, ::-1].tolist())}
+    buf += clers.encode_symbols(symbols, last=not flags, pairs=tracker)
+    if pairs.size:
+        _put_stream(buf, _gaps(pairs[:, 0]))
+        _put_stream(buf, pairs[:, 1] - pairs[:, 0])
+    if dummies.size:
+        _put_stream(buf, _gaps(dummies))
+    if copies.size:
+        _put_stream(buf, _gaps(copies))
+        _put_stream(buf, copies - originals)
+    buf += extra
+    return bytes(buf)
+
+
 def _encode_edgebreaker(F: np.ndarray, nv: int) -> tuple[bytes, np.ndarray, np.ndarray, int]:
     """``(data, vertex_order, faces, n_identifications + n_degenerate)``."""
     tab = closed_corner_table(F)
@@ -194,12 +245,12 @@ def _encode_edgebreaker(F: np.ndarray, nv: int) -> tuple[bytes, np.ndarray, np.n
     enc_of_dec = (tip - tip % 3 + (tip % 3 + np.arange(3)) % 3).reshape(-1)
     dec_of_enc = np.empty(3 * T, dtype=np.int64)
     dec_of_enc[enc_of_dec] = np.arange(3 * T)
-    _, tour, opens, starts = clers.spanning_tree(symbols, n_comp, "<faces>")
+    _, tour, opens, starts, sym_face = clers.spanning_tree(symbols, n_comp, "<faces>")
     tour_a = np.asarray(tour, dtype=np.int64)
     pos_of_dec = np.full(3 * T, -1, dtype=np.int64)
     pos_of_dec[tour_a] = np.arange(tour_a.size)
-    partner = pos_of_dec[dec_of_enc[tab.O[enc_of_dec[tour_a]]]]
-    pairs = np.asarray(clers.explicit_pairs(opens, starts, partner.tolist()), dtype=np.int64).reshape(-1, 2)
+    partner = pos_of_dec[dec_of_enc[tab.O[enc_of_dec[tour_a]]]].tolist()
+    pairs = np.asarray(clers.explicit_pairs(opens, starts, partner), dtype=np.int64).reshape(-1, 2)
     cls = tab.V[enc_of_dec]
     a_lab = _labels(cls)
     n_a = int(a_lab.max()) + 1 if T else 0
@@ -233,21 +284,15 @@ def _encode_edgebreaker(F: np.ndarray, nv: int) -> tuple[bytes, np.ndarray, np.n
         faces = np.concatenate([faces, deg_new])
     unused = np.flatnonzero(new_of_old < 0)
     order = np.concatenate([order, unused]).astype(np.int64)
-    flags = (pairs.size > 0) | (dummies.size > 0) << 1 | (copies.size > 0) << 2 | (len(extra) > 0) << 3
-    buf = bytearray([_VERSION, _M_EDGEBREAKER << 4 | flags])
-    put_uvarint(buf, nv)
-    put_uvarint(buf, n_comp)
-    buf += clers.encode_symbols(symbols, last=not flags)
-    if pairs.size:
-        _put_stream(buf, _gaps(pairs[:, 0]))
-        _put_stream(buf, pairs[:, 1] - pairs[:, 0])
-    if dummies.size:
-        _put_stream(buf, _gaps(dummies))
-    if copies.size:
-        _put_stream(buf, _gaps(copies))
-        _put_stream(buf, copies - originals)
-    buf += extra
-    return bytes(buf), order, faces.astype(np.int64).reshape(-1, 3), copies.size + deg.shape[0]
+    streams = (dummies, copies, originals, extra)
+    data = _serialize(nv, n_comp, symbols, pairs, None, streams)
+    if pairs.size:  # handles or cuts: also try listing the crossing cuts for the valence contexts
+        handles = _handle_pairs(opens, starts, partner, tour_a, sym_face, len(symbols), T)
+        if handles is not None:
+            alt = _serialize(nv, n_comp, symbols, handles[0], handles[1], streams)
+            if len(alt) < len(data):
+                data = alt
+    return data, order, faces.astype(np.int64).reshape(-1, 3), copies.size + deg.shape[0]
 
 
 def encode_traversal(F, n_vertices: int) -> TraversalCode:
@@ -293,12 +338,25 @@ def decode_traversal(data: bytes, *, where: str = "<faces>") -> tuple[np.ndarray
     method, flags = divmod(rd.u8("the connectivity method"), 16)
     if method == _M_FACES and not flags:
         return decode_faces(rd.rest(), where=where)
-    if method != _M_EDGEBREAKER:
-        raise CodecError(f"{where}: unknown connectivity method {method}/{flags} (this specframe knows 0, 1): "
+    if method not in (_M_EDGEBREAKER, _M_HANDLES):
+        raise CodecError(f"{where}: unknown connectivity method {method}/{flags} (this specframe knows 0-2): "
                          f"the data is corrupt or from a newer specframe")
     nv = rd.uvarint("the vertex count", _MAX_VERTICES)
     n_comp = rd.uvarint("the component count", len(rd.data) * 8192 + 65536)
-    symbols = clers.decode_symbols(rd, where, last=not flags)
+    tracker = handles = None
+    if method == _M_HANDLES:
+        h0 = _cumsum_nonneg(_read_stream(rd, "handle edges", where), "handle edges", where)
+        h1 = _read_stream(rd, "handle partners", where)
+        if h1.size and np.abs(h1).max() > _MAX_VERTICES:
+            raise CodecError(f"{where}: the handle edge streams are inconsistent: the data is corrupt")
+        h1 = np.cumsum(h1)
+        if h0.size != h1.size or not h0.size or h1.min() <= 0 or h1.max() > _MAX_VERTICES:
+            raise CodecError(f"{where}: the handle edge streams are inconsistent: the data is corrupt")
+        handles = np.stack([h0, h0 + h1], axis=1)
+        if np.unique(handles).size != handles.size:
+            raise CodecError(f"{where}: a handle edge is listed twice: the data is corrupt")
+        tracker = {**dict(handles.tolist()), **dict(handles[:, ::-1].tolist())}
+    symbols = clers.decode_symbols(rd, where, last=not flags, pairs=tracker)
     if n_comp > len(symbols) or (symbols and not n_comp):
         raise CodecError(f"{where}: {n_comp} components for {len(symbols)} traversal symbols: the data is corrupt")
     none = np.zeros(0, dtype=np.int64)
@@ -313,11 +371,13 @@ def decode_traversal(data: bytes, *, where: str = "<faces>") -> tuple[np.ndarray
         raise CodecError(f"{where}: {len(rd.data) - rd.pos} trailing bytes after the connectivity")
     if gap_p.size != len_p.size or copies.size != back.size:
         raise CodecError(f"{where}: the explicit pair or identification streams differ in length: the data is corrupt")
-    O, tour, opens, starts = clers.spanning_tree(symbols, n_comp, where)
+    O, tour, opens, starts, sym_face = clers.spanning_tree(symbols, n_comp, where)
     first = _cumsum_nonneg(gap_p, "explicit pair positions", where)
     if len_p.size and (len_p.min() <= 0 or len_p.max() > len(tour)):
         raise CodecError(f"{where}: an explicit pair length is out of range: the data is corrupt")
     pairs = list(zip(first.tolist(), (first + len_p).tolist()))
+    if handles is not None:
+        pairs = sorted(pairs + _handle_positions(handles, sym_face, tour, len(O), where))
     clers.glue_free_edges(O, tour, opens, starts, pairs, where)
     a_lab = _corner_labels(O)
     faces, n_used = _final_faces(a_lab, dummies, copies, copies - back, where)
@@ -329,6 +389,19 @@ def decode_traversal(data: bytes, *, where: str = "<faces>") -> tuple[np.ndarray
             raise CodecError(f"{where}: the degenerate faces are for {nv2} vertices, not {nv}: the data is corrupt")
         faces = np.concatenate([faces, deg])
     return faces.astype(np.int64).reshape(-1, 3), nv
+
+
+def _handle_positions(handles: np.ndarray, sym_face: list, tour: list, n_corners: int, where: str) -> list:
+    """The tour positions ``(p, q)``, ``p < q``, of the handle edges (``2 · symbol + side``)."""
+    if handles.max() >= 2 * len(sym_face):
+        raise CodecError(f"{where}: a handle edge is out of range: the data is corrupt")
+    pos = np.full(n_corners, -1, dtype=np.int64)
+    pos[np.asarray(tour, dtype=np.int64)] = np.arange(len(tour))
+    corner = 3 * np.asarray(sym_face, dtype=np.int64)[handles >> 1] + 1 + (handles & 1)
+    p = pos[corner]
+    if p.size and p.min() < 0:
+        raise CodecError(f"{where}: a handle edge is not a free edge of the traversal: the data is corrupt")
+    return [(min(a, b), max(a, b)) for a, b in p.tolist()]
 
 
 def _corner_labels(O: list) -> np.ndarray:

@@ -15,10 +15,12 @@ side, the first face's edges facing ``3u+1`` then ``3u+2`` last.
 The gluing. Each free edge is glued to another one. Edgebreaker's rule (Rossignac's Wrap&Zip):
 the left edge of C and the first face's edges *open* a cut edge, the L, R and E edges *close* one;
 on a surface of genus 0 every closing edge is glued to the nearest unmatched opening edge after it
-in the tour, which a stack finds in one backward pass. Where that rule would be wrong (handles,
-and a few cut meshes), both edges are listed as an **explicit pair** of tour positions, and the
-stack skips them: :func:`explicit_pairs` finds the fewest such pairs by running the same stack
-against the true gluing, so the decoder's gluing equals the encoder's by construction.
+in the tour (cyclically, per component), which a stack finds in one backward pass. Where that rule
+would be wrong (handles, and some cut meshes), **explicit pairs** of tour positions are glued
+first — each splits a boundary cycle in two or joins two — and the rule glues the rest of each
+cycle (:func:`_cycle_matching`). :func:`explicit_pairs` picks few such pairs greedily by running
+the decoder's gluing against the true one, so the decoder's gluing equals the encoder's by
+construction; a handle costs about two.
 """
 
 from __future__ import annotations

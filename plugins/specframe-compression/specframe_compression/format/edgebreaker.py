@@ -87,7 +87,7 @@ def _traverse(V: np.ndarray, O: np.ndarray, n_classes: int, start: int = 0,
 
     Components start at their first face in the order ``start, start + 1, …, start - 1`` (mod the
     face count), at its corner ``rotation``."""
-    Vl, Ol = V.tolist(), O.tolist() if not isinstance(O, list) else O
+    Vl, Ol = V.tolist(), O.tolist()
     nf = len(Vl) // 3
     U = bytearray(nf)
     M = bytearray(n_classes)

@@ -914,9 +914,16 @@ def hole_filling(bench: Bench, meshes: Meshes, names, radii, bunny_sparse: bool,
     note = ("Mean RMS distance over the cut holes: " + ", ".join(f"{m} {fmt_e(v)}" for m, v in means.items())
             + "; closest to the original surface per hole: "
             + "; ".join(f"{m} {c}" for m, c in sorted(best_counts.items(), key=lambda kv: -kv[1])) + ".")
-    target = ("met" if means["liepa+fair"] <= means["cgal fair"] else "missed")
+    pair = np.array([summary["liepa+fair"], summary["cgal fair"]], dtype=np.float64)
+    both = np.all(np.isfinite(pair), axis=0)  # holes where both inserted vertices (the means above differ in holes)
+    fair_m, cgal_m = (float(pair[0, both].mean()), float(pair[1, both].mean())) if both.any() else (np.nan, np.nan)
+    target = "met" if fair_m <= cgal_m else "missed"
     note += (f" Target \"the default fill (Liepa + fair) at or below CGAL's triangulate_refine_and_fair_hole in mean "
-             f"RMS distance\": {target} ({fmt_e(means['liepa+fair'])} against {fmt_e(means['cgal fair'])}).")
+             f"RMS distance\", over the {int(both.sum())} holes where both insert vertices (the means above average "
+             f"each method over its own holes: CGAL inserts none in some): {target} ({fmt_e(fair_m)} against "
+             f"{fmt_e(cgal_m)}; per hole, fair is the closer in "
+             f"{int(np.sum(pair[0, both] < pair[1, both] - EXACT))} and CGAL in "
+             f"{int(np.sum(pair[1, both] < pair[0, both] - EXACT))}, the others tie to round-off).")
     log(note)
 
     # --- the real holes of the Stanford bunny ---

@@ -26,9 +26,10 @@ EPILOG_INPAINT = """examples:
 methods (what each is best at, docs/benchmarks.md#inpainting):
   joint (default)  one objective: data fit + frequency-weighted l1 on the MHB + Laplacian energy,
                    plus the thin-plate interpolation of its residual, parameters by cross-validation
-                   on held-back known vertices; the lowest or tied-lowest RMSE measured on random
-                   missing vertices and on damaged regions (it falls back to thin-plate when the
-                   dictionary does not help on the held-back vertices)
+                   on held-back known vertices; it falls back to thin-plate where the dictionary does
+                   not lower the held-back error: ties LSM on random missing vertices (within ~1 %,
+                   never more than 5 % below), below the smoothing baselines on some small damaged
+                   regions; slower (eigenbases and cross-validation: tens of seconds at 8k vertices)
   sparse           the dissertation (l1 on the MHB; any --dictionary/--solver): sparse codes, not accuracy
   sparse_smooth    sparse estimate + thin-plate interpolation of its residual
   lsm              least-squares meshes (w = 1000): fast smooth recovery, a fraction of a second at 48k vertices

@@ -33,7 +33,7 @@ from specframe_compression.format.quantize import dequantize, quantize
 from specframe_compression.format.supports import support_contexts
 
 #: Coefficient grids tried: ``Δ · 2^s``.
-COEF_SHIFTS = (0, 1, 2, 3)
+COEF_SHIFTS = (0, 1, 2, 3, 4, 5)
 #: Residual grids tried: ``Δ_r · 2^j`` (a file's ``--max-error`` allows only ``j = 0``).
 RESIDUAL_SHIFTS = tuple(range(13))
 #: ``Δ_r = Δ / 2^RESIDUAL_FINER`` for the ratio and bpv targets: the residual grids run from 16 times
@@ -43,8 +43,9 @@ RESIDUAL_FINER = 4
 MODE_BITS = 16.0
 #: The range of λ searched (squared unit-area error per bit).
 LAMBDA_RANGE = (1e-16, 1e4)
-_PREFIX_FRACTIONS = (1 / 16, 1 / 8, 1 / 4, 3 / 8, 1 / 2, 5 / 8, 3 / 4, 7 / 8, 1.0)
-_KG_FRACTIONS = (1 / 64, 1 / 32, 1 / 16, 1 / 8, 1 / 4, 3 / 8, 1 / 2)
+_PREFIX_FRACTIONS = (1 / 16, 1 / 12, 1 / 8, 1 / 6, 1 / 4, 5 / 16, 3 / 8, 7 / 16, 1 / 2, 5 / 8, 3 / 4, 7 / 8, 1.0)
+_KG_FRACTIONS = (1 / 64, 1 / 48, 1 / 32, 1 / 24, 1 / 16, 1 / 12, 1 / 10, 1 / 8, 1 / 6, 1 / 5, 1 / 4, 5 / 16,
+                 3 / 8, 7 / 16, 1 / 2, 5 / 8, 3 / 4, 7 / 8)
 
 
 def est_bits(values) -> float:
@@ -167,10 +168,21 @@ def tabulate(index: int, Y: np.ndarray, bases: list[Base], plan: PredictionPlan,
     only options with a residual, as ``--max-error`` needs)."""
     n = Y.shape[0]
     rows = []  # (base, res, pred, D, R)
+    errors = [Y - base.recon for base in bases]
+    plain = np.array([[base.bits, float((E * E).sum())] for base, E in zip(bases, errors)])
+    # a residual is tried on the bases of the Pareto front of (bits, error) alone: a base with more
+    # bits and no less error leaves a remainder at least as costly
+    front, best = set(), np.inf
+    for b in np.lexsort((plain[:, 1], plain[:, 0])):
+        if plain[b, 1] < best:
+            front.add(int(b))
+            best = plain[b, 1]
     for b, base in enumerate(bases):
-        E = Y - base.recon
+        E = errors[b]
         if base.kind == "atoms" and not residual_only:
-            rows.append((b, -1, 0, float((E * E).sum()), base.bits + MODE_BITS))
+            rows.append((b, -1, 0, float(plain[b, 1]), base.bits + MODE_BITS))
+        if b not in front and base.kind == "atoms":
+            continue
         # a spectral base leaves a high-pass remainder, which a parallelogram only doubles: predict
         # from neighbours only the coordinates themselves (base none)
         predictors = (PREDICTORS["none"],) if base.kind == "atoms" else tuple(PREDICTORS.values())

@@ -12,7 +12,12 @@
    scratch), then twice more on the same cache (cached: the eigenbasis, embedding, ``W_f`` and the
    candidates are read back). Meshes: cow, fandisk, homer, rocker-arm, the horse decimated to 18,000
    vertices (the size the method quotes) and the horse. Targets (issue): an 18k-vertex model in ≤ 3 s
-   cached and ≤ 8 s from scratch on 2 cores.
+   cached and ≤ 8 s from scratch on 2 cores. Each run also records its process's CPU seconds (one BLAS
+   thread: about the wall time on an idle core, readable when the shared machine is loaded). With
+   ``--timing-only``, also the **query reuse**: ``detect`` over cow, fandisk, homer, rocker-arm and
+   horse-18k from an empty cache, then a second query at another point with the same ``--radius`` (the
+   candidates' rows read back) and a third with another radius (rows recomputed), each in a fresh
+   process on the same cache; target: a second query ≤ 1/5 of the first.
 2. **Table 5.2 on a transformed collection** (``benchmarks/features_collection.py``): copies of each
    base mesh (cow, bunny-small, fandisk) under a rigid motion, scaling × 2.5, noise of 0.5 mean edge
    length, 50 % decimation, remeshing and small holes, plus camel-gallop poses 02–10 (copies of pose

@@ -119,12 +119,12 @@ def run_unit(job: dict[str, Any]) -> dict[str, Any]:
     Returns ``{"value": ...}`` or ``{"error": "Type: message"}``; never raises for the task's failure."""
     from specframe._util.threads import blas_policy, blas_threads
     from specframe.plugin import registry
-    from specframe.studies.runner import _apply_worker_cache, _core_share, cell_blas_threads
+    from specframe.studies.cellenv import apply_worker_cache, cell_blas_threads, core_share
 
     try:
         if job.get("worker_cache", "shared") != "shared":
-            _apply_worker_cache(job["worker_cache"])
-        limit = cell_blas_threads(_core_share(job.get("core_share")))
+            apply_worker_cache(job["worker_cache"])
+        limit = cell_blas_threads(core_share(job.get("core_share")))
         with blas_threads(limit), blas_policy(limit):
             task = registry.create("task", job["task"], **job["params"])
             return {"value": task.prepare_unit(job["unit"])}
@@ -148,7 +148,7 @@ def run_stages(planned: list[tuple[PrepareStage, dict]], task: str, workers, sta
     ``(workers, summary)``: the workers to go on with (a new pool when one broke) and what was done
     (``summary``, filled as the units finish, so that it holds what was done when the run is interrupted)."""
     from specframe.studies.executors import run_in_worker
-    from specframe.studies.runner import _progress
+    from specframe.studies.cellenv import progress_bar
 
     stages = [stage for stage, _ in planned]
     summary = summary if summary is not None else StageSummary()
@@ -158,7 +158,7 @@ def run_stages(planned: list[tuple[PrepareStage, dict]], task: str, workers, sta
                             "worker_cache": worker_cache, "cell": f"prepare {stage.key} {i}"})
              for stage, params in planned for i, unit in enumerate(stage.units)]
     queue.reverse()  # pop() from the end: the stages' own order
-    bar = _progress(len(queue), "prepare", progress)
+    bar = progress_bar(len(queue), "prepare", progress)
     in_flight: dict[cf.Future, tuple] = {}
     breaks: dict[str, int] = {}
     try:

@@ -26,7 +26,6 @@ import functools
 import os
 import platform
 import socket
-import sys
 import time
 import traceback
 from concurrent.futures.process import BrokenProcessPool
@@ -38,6 +37,8 @@ from typing import Any, Callable
 from specframe.errors import ParameterError
 from specframe.studies.config import EXECUTORS, WORKER_CACHES, Study
 from specframe.studies.executors import Workers, available_cores, check_jobs, run_in_worker, start_workers
+from specframe.studies.cellenv import apply_worker_cache as _apply_worker_cache
+from specframe.studies.cellenv import cell_blas_threads, core_share as _core_share, progress_bar as _progress
 from specframe.studies.grid import Cell, expand, payload, submission_order
 from specframe.studies.prepare import PREPARED_FOLDER, StageSummary, cell_params_key, plan_stages, run_stages
 from specframe.studies.store import STORE_NAME, ResultsStore
@@ -66,45 +67,9 @@ def _versions(task: str, pipeline: dict[str, Any]) -> dict[str, Any]:
             "scipy": scipy.__version__, "plugins": plugins}
 
 
-def _apply_worker_cache(policy: str) -> None:
-    """``local``: a cache folder of this machine's own; ``off``: no disk cache (set before first use)."""
-    import tempfile
-
-    if policy == "local":
-        os.environ["SPECFRAME_CACHE"] = str(Path(tempfile.gettempdir()) / f"specframe-cache-{os.getuid()}")
-    elif policy == "off":
-        os.environ["SPECFRAME_NO_CACHE"] = "1"
-
-
 def _error(exc: BaseException) -> dict[str, str]:
     return {"type": type(exc).__name__, "message": str(exc),
             "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))}
-
-
-def _core_share(setting: "int | str | None") -> int | None:
-    """A cell's share of its machine's cores: a number, ``None`` (the machine is its own), or
-    ``"per_worker"``: this machine's cores over the cells this Dask worker runs at once."""
-    if setting != "per_worker":
-        return setting
-    try:
-        from distributed import get_worker
-
-        threads = get_worker().state.nthreads
-    except (ImportError, ValueError, AttributeError):
-        return 1
-    return max(1, available_cores() // max(1, threads))
-
-
-def cell_blas_threads(share: int | None) -> int | None:
-    """The BLAS threads of a whole cell: the library's policy (:mod:`specframe._util.threads`; one by
-    default), never above the cell's share of the cores. The same in every executor by default, so a
-    cell's metrics do not depend on where it ran."""
-    from specframe._util.threads import policy_blas_threads
-
-    policy = policy_blas_threads()
-    if share is None:
-        return policy
-    return share if policy is None else min(policy, share)
 
 
 #: Payload keys that steer the run and are not part of the record.
@@ -203,13 +168,6 @@ class RunSummary:
                 "prepare": None if self.prepare is None else {"ran": self.prepare.ran, "done": self.prepare.done,
                                                               "failed": self.prepare.failed,
                                                               "seconds": self.prepare.seconds}}
-
-
-def _progress(total: int, desc: str, enabled: bool):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="cell", file=sys.stderr, disable=None if enabled else True,
-                dynamic_ncols=True)
 
 
 def pending_cells(study: Study, store: ResultsStore, *, retry_failed: bool = False) -> tuple[list[Cell], int]:

@@ -16,7 +16,7 @@ KNOWN_PLUGINS: dict[str, dict[str, str]] = {
     },
     "dictionary": {name: "specframe-spectral" for name in ("mhb", "sgw", "sgw_mhb")},
     "solver": {name: "specframe-pursuit" for name in (
-        "mp", "omp", "smp", "somp", "ormp", "sormp", "l1", "truncation", "sklearn_omp", "sklearn_lasso_lars")},
+        "mp", "omp", "smp", "somp", "ormp", "sormp", "l1", "cd", "truncation", "sklearn_omp", "sklearn_lasso_lars")},
     "signal": {name: "specframe-signals" for name in (
         "hks", "wks", "mean_curvature", "gaussian_curvature", "biharmonic_distance", "heat_kernel",
         "diffusion_distance")},

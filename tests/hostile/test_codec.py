@@ -14,7 +14,7 @@ import pytest
 
 from specframe.mesh import generators as shapes
 from specframe_compression import compress
-from specframe_compression.format.container import container_bytes, read_container
+from specframe_compression.format.container import FORMAT_VERSION, container_bytes, read_container
 
 #: seconds within which a refusal must come (the command's start-up, numpy and scipy, included)
 FAST = 30
@@ -24,8 +24,10 @@ MEM_MB = 1536
 
 @pytest.fixture(scope="module")
 def sfc() -> bytes:
-    """A real small file: an icosphere in three patches, the default pipeline."""
-    return compress(shapes.icosphere(1), 0.4, patch_size=20, hausdorff=False).to_bytes()
+    """A real small file: an icosphere in three patches, the default pipeline with atoms in every patch
+    (``rate_distortion=False``: a 14-vertex patch is otherwise cheapest as predicted coordinates, which
+    no dictionary parameter changes)."""
+    return compress(shapes.icosphere(1), 0.4, patch_size=20, hausdorff=False, rate_distortion=False).to_bytes()
 
 
 def _forge(data: bytes, **params) -> bytes:
@@ -69,8 +71,10 @@ def test_a_forged_number_of_scales_is_refused_fast(tmp_path, cli, sfc, n_scales)
 def test_a_forged_but_valid_parameter_is_a_mismatch_not_another_mesh(tmp_path, cli, sfc, params):
     (tmp_path / "forged.sfc").write_bytes(_forge(sfc, **params))
     run, _ = _decompress(cli, "forged.sfc")
-    cli.refused(run, r"the decoded mesh does not match the encoder's reconstruction \(file corrupt or produced by an "
-                     r"incompatible plugin version\)")
+    # caught either where a support indexes past the forged (smaller) dictionary or by the fingerprint
+    cli.refused(run, r"(the decoded mesh does not match the encoder's reconstruction \(file corrupt or produced by "
+                     r"an incompatible plugin version\)|section 'SUPP': atom patch \d+ uses support context \d+ "
+                     r"beyond its dictionary)")
     assert not (tmp_path / "out.obj").exists()
 
 
@@ -120,6 +124,7 @@ def test_a_huge_file_that_is_not_sfc_is_refused_by_its_signature(tmp_path, cli):
 
 
 def test_a_newer_format_is_refused(tmp_path, cli, sfc):
-    (tmp_path / "new.sfc").write_bytes(sfc[:8] + struct.pack("<HH", 2, 0) + sfc[12:])
+    major = FORMAT_VERSION[0]
+    (tmp_path / "new.sfc").write_bytes(sfc[:8] + struct.pack("<HH", major + 1, 0) + sfc[12:])
     run, _ = _decompress(cli, "new.sfc")
-    cli.refused(run, r"new\.sfc: written by a newer specframe \(format 2\.0")
+    cli.refused(run, rf"new\.sfc: written by a newer specframe \(format {major + 1}\.0")

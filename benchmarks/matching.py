@@ -42,7 +42,8 @@ numbers go to ``docs/figures/matching-results.json`` and the curves to ``docs/fi
 ``--no-peer``: without the pyFM-engine row. ``--jobs N``: N pairs at once, each in its own process (the seconds per pipeline then share the cores).
 ``--quick``: one continuous camel pair and the decimated bunny-small (a smoke run; its JSON and PNG go to
 the temporary folder); ``--report-only``
-rebuilds the tables and figure from the JSON file.
+rebuilds the tables and figure from the JSON file; ``--resume`` (with the interrupted run's arguments) keeps the
+pairs that run saved (the JSON is written after every pair) and runs only the others.
 """
 
 from __future__ import annotations
@@ -264,6 +265,25 @@ def run_job(job, seed, log=None):
     out = run_pair(f"{mname} → {kind}", "copy", a, b, truth, seed, log=say)
     out["notes"] = notes
     return out, "\n".join(lines)
+
+
+def job_key(job):
+    """The (pair, group) a job's result is recorded under."""
+    return (job[2], job[1]) if job[0] == "camel" else (f"{job[1]} → {job[2]}", "copy")
+
+
+def resumed_pairs(path, command, jobs):
+    """``{job index: result}`` for the pairs an interrupted run with the same command already saved in
+    ``path`` (an empty dict when the file is absent or from other arguments)."""
+    try:
+        old = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return {}
+    if old.get("meta", {}).get("command") != command:
+        print(f"not resumed: {path} is from another command ({old.get('meta', {}).get('command')!r})", flush=True)
+        return {}
+    saved = {(p["pair"], p["group"]): p for p in old.get("pairs", [])}
+    return {i: saved[job_key(job)] for i, job in enumerate(jobs) if job_key(job) in saved}
 
 
 def _num(x):
@@ -573,6 +593,9 @@ def main(argv=None):
     ap.add_argument("--no-peer", action="store_true", help="leave out the pyFM-engine row (the slowest)")
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--no-timing", action="store_true")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the pairs already in the results file of an interrupted run with the same "
+                         "arguments and seed, and run only the others")
     ap.add_argument("--timing-worker", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--timing-out", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -595,7 +618,8 @@ def main(argv=None):
         continuous, others, meshes, copies = continuous[:1], [], ["bunny-small"], ["decimated"]
         RESULTS = Path(tempfile.gettempdir()) / "matching-quick-results.json"
         CURVES_PNG = Path(tempfile.gettempdir()) / "matching-quick-curves.png"
-    data = {"meta": {"command": "python benchmarks/matching.py " + shlex.join(sys.argv[1:]),
+    command = "python benchmarks/matching.py " + shlex.join(a for a in sys.argv[1:] if a != "--resume")
+    data = {"meta": {"command": command,
                      "seed": args.seed, "meshes": meshes, "cpu": cpu_model(), "cores": os.cpu_count(),
                      "python": platform.python_version(), "numpy": numpy.__version__,
                      "pyfm": version("pyfmaps")},
@@ -623,19 +647,23 @@ def main(argv=None):
     jobs += camel[len(made):] + made[len(camel):]
     rank = {job: i for i, job in enumerate(camel + made)}                  # tables: camel pairs first
     done = {}
+    if args.resume:
+        done = resumed_pairs(RESULTS, command, jobs)
+        print(f"resumed: {len(done)} of {len(jobs)} pairs from {RESULTS}", flush=True)
+    todo = [i for i in range(len(jobs)) if i not in done]
     if args.jobs > 1:
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(args.jobs) as pool:
-            futures = {pool.submit(run_job, job, args.seed): i for i, job in enumerate(jobs)}
+            futures = {pool.submit(run_job, jobs[i], args.seed): i for i in todo}
             for fut in as_completed(futures):
                 done[futures[fut]], text = fut.result()
                 print(text, flush=True)
                 data["pairs"] = [done[i] for i in sorted(done, key=lambda i: rank[jobs[i]])]
                 save()
     else:
-        for i, job in enumerate(jobs):
-            done[i], _ = run_job(job, args.seed, log=lambda s: print(s, flush=True))
+        for i in todo:
+            done[i], _ = run_job(jobs[i], args.seed, log=lambda s: print(s, flush=True))
             data["pairs"] = [done[i] for i in sorted(done, key=lambda i: rank[jobs[i]])]
             save()
     labels = [p[0] for p in PIPELINES]

@@ -273,17 +273,21 @@ def job_key(job):
 
 
 def resumed_pairs(path, command, jobs):
-    """``{job index: result}`` for the pairs an interrupted run with the same command already saved in
-    ``path`` (an empty dict when the file is absent or from other arguments)."""
+    """``({job index: result}, earlier runs)`` for the pairs an interrupted run with the same command already
+    saved in ``path`` (nothing when the file is absent or from other arguments); the earlier runs' minutes,
+    dates, loads and pair counts are kept for the report."""
     try:
         old = json.loads(Path(path).read_text())
     except (OSError, ValueError):
-        return {}
-    if old.get("meta", {}).get("command") != command:
-        print(f"not resumed: {path} is from another command ({old.get('meta', {}).get('command')!r})", flush=True)
-        return {}
+        return {}, []
+    meta = old.get("meta", {})
+    if meta.get("command") != command:
+        print(f"not resumed: {path} is from another command ({meta.get('command')!r})", flush=True)
+        return {}, []
     saved = {(p["pair"], p["group"]): p for p in old.get("pairs", [])}
-    return {i: saved[job_key(job)] for i, job in enumerate(jobs) if job_key(job) in saved}
+    earlier = list(meta.get("earlier", [])) + [{"minutes": meta.get("minutes", 0.0), "date": meta.get("date"),
+                                                  "load": meta.get("load"), "pairs": len(saved)}]
+    return {i: saved[job_key(job)] for i, job in enumerate(jobs) if job_key(job) in saved}, earlier
 
 
 def _num(x):
@@ -467,7 +471,10 @@ def report(data, markdown=None, log=print):
     meta = data["meta"]
     md.append(f"`{meta['command']}` — {meta['date']}; {meta['cpu']}, {meta['cores']} cores (shared with other heavy "
               f"jobs, load average {meta['load']}: timings are noisy); Python {meta['python']}, numpy "
-              f"{meta['numpy']}, pyFM {meta['pyfm']}. {len(pairs)} pairs, {meta['minutes']:.1f} min in all.")
+              f"{meta['numpy']}, pyFM {meta['pyfm']}. {len(pairs)} pairs, {meta['minutes']:.1f} min in all."
+              + "".join(f" Resumed (`--resume`) after a run of {e['minutes']:.1f} min that had saved {e['pairs']} "
+                        f"pairs ({e['date']}, load average {e['load']}); the rest and the timing in this run."
+                        for e in meta.get("earlier", ())))
     md.append("")
     md.append("Pairs: camel-gallop poses with their ground-truth maps (the three continuous maps 3_to_1, 5_to_1, "
               f"7_to_1 and {len(camel) - len(cont)} others drawn with seed {meta['seed']}), and per shared mesh "
@@ -531,9 +538,15 @@ def report(data, markdown=None, log=print):
     if subdiv:
         md.append("Subdivision of the remeshed copies: " + "; ".join(subdiv) + ".")
         md.append("")
-    fails = sorted({f"{label}: {f}" for label, r in rows_all.items() for f in r["failed"]})
+    fails = {}
+    for p in pairs:
+        for label, got in p["pipelines"].items():
+            if "failed" in got:
+                fails.setdefault((p["pair"], got["failed"]), []).append(label)
     if fails:
-        md.append("Failures: " + "; ".join(f"`{f}`" for f in fails) + ".")
+        md.append("Failures (each left out of its pipelines' means): " + "; ".join(
+            f"{pair}, {len(labels)} pipelines ({', '.join(sorted(labels))}): `{why}`"
+            for (pair, why), labels in sorted(fails.items())) + ".")
         md.append("")
     md.append(f"![error curves](figures/{CURVES_PNG.name})")
     md.append("")
@@ -648,7 +661,8 @@ def main(argv=None):
     rank = {job: i for i, job in enumerate(camel + made)}                  # tables: camel pairs first
     done = {}
     if args.resume:
-        done = resumed_pairs(RESULTS, command, jobs)
+        done, earlier = resumed_pairs(RESULTS, command, jobs)
+        data["meta"]["earlier"] = earlier
         print(f"resumed: {len(done)} of {len(jobs)} pairs from {RESULTS}", flush=True)
     todo = [i for i in range(len(jobs)) if i not in done]
     if args.jobs > 1:

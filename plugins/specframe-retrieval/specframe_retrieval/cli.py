@@ -18,6 +18,9 @@ The words are k-means centres of point descriptors sampled on every mesh (by are
 and seed give the same file. Descriptors that take a vocabulary (bow, ss_bow, fss_bow, bofg) name it
 with --vocabulary in `specframe index`."""
 
+#: The shape descriptor of a new index when none is named: the best measured (docs/benchmarks.md#retrieval).
+DEFAULT_DESCRIPTOR = "bow"
+
 EPILOG_INDEX = """examples:
   specframe index shapes/*/*.ply -o index.h5 --descriptor shapedna
   specframe index shapes/*/*.ply -o index.h5 --descriptor bofg --vocabulary vocab.h5 --jobs 4
@@ -28,7 +31,10 @@ EPILOG_INDEX = """examples:
 An existing -o is added to: meshes already indexed with the same bytes (SHA-256) are skipped, a changed
 file gets its row replaced, and a descriptor, parameter or vocabulary other than the index's is refused.
 A mesh that cannot be read or described is reported and skipped. Descriptors: bow, ss_bow, fss_bow,
-bofg, si_hks, shapedna, d2 (specframe plugins --kind shape_descriptor)."""
+bofg, si_hks, shapedna, d2 (specframe plugins --kind shape_descriptor). A new index without --descriptor
+uses bow (with the built-in generic vocabulary unless --vocabulary is given): the best measured
+(docs/benchmarks.md#retrieval: mAP 0.99 with a generic vocabulary, 0.98 with a held-out one; ss_bow
+the same; bofg, the method's proposal, 0.94 / 0.91; si_hks 0.97; shapedna 0.90; d2 0.91)."""
 
 EPILOG_QUERY = """examples:
   specframe query index.h5 cat-query.ply --top 5
@@ -91,8 +97,7 @@ def _index_spec(args):
     if args.descriptor:
         return DescriptorSpec.of(args.descriptor, params)
     if not os.path.exists(args.output):
-        raise ParameterError(f"-o {args.output}: a new index needs a descriptor: --descriptor NAME (e.g. shapedna, "
-                             "or bofg --vocabulary vocab.h5)")
+        return DescriptorSpec.of(DEFAULT_DESCRIPTOR, params)
     if not params:
         return None
     old = RetrievalIndex.load(args.output).spec
@@ -201,7 +206,8 @@ def specframe_add_commands(subparsers) -> None:
                     "(created, or added to when it exists).", epilog=EPILOG_INDEX)
     p.add_argument("meshes", nargs="+", metavar="MESH", help="meshes to index (files or gen: shapes)")
     p.add_argument("-o", "--output", required=True, metavar="INDEX.h5", help="the index file (added to if it exists)")
-    p.add_argument("--descriptor", help="shape descriptor registry name (a new index needs one)")
+    p.add_argument("--descriptor", help=f"shape descriptor registry name (a new index: default {DEFAULT_DESCRIPTOR}; "
+                                        "an existing one: its own)")
     p.add_argument("--vocabulary", metavar="VOCAB.h5", help="the vocabulary of bow, ss_bow, fss_bow or bofg")
     p.add_argument("--descriptor-param", action="append", metavar="KEY=VALUE",
                    help="a descriptor parameter (repeatable), e.g. k=30 (shapedna)")

@@ -84,8 +84,8 @@ def test_appending_and_mismatches_through_the_command(collection, tmp_path, caps
     code, _, err = _run(capsys, "index", collection[0], "-o", index, "--descriptor", "test_box",
                         "--descriptor-param", "scale=2")
     assert code == 1 and "descriptor parameter 'scale': the index has 1.0, the request 2" in err
-    code, _, err = _run(capsys, "index", collection[0], "-o", tmp_path / "new.h5")
-    assert code == 1 and "a new index needs a descriptor" in err
+    code, out, _ = _run(capsys, "index", collection[0], "-o", tmp_path / "new.h5", "--json")  # default: bow
+    assert code == 0 and json.loads(out)["descriptor"] == "bow"
     code, _, err = _run(capsys, "query", index, collection[0], "--all")
     assert code == 1 and "not both" in err
 

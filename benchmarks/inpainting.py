@@ -871,8 +871,9 @@ def hole_filling(bench: Bench, meshes: Meshes, names, radii, bunny_sparse: bool,
             bench.cache.clear()  # a new connectivity per hole: nothing to reuse
             rms = {}
             for m in methods:
-                if m not in res:
+                if m not in res:  # no vertex inserted: a hole of the table, without an error
                     rms[m] = float("nan")
+                    summary[m].append(rms[m])
                     continue
                 P, secs, count, ok = res[m]
                 d = point_surface_distance(P, V0, F0) / side if len(P) else np.zeros(0)

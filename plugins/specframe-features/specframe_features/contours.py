@@ -196,12 +196,10 @@ def edge_multiplicity(faces: np.ndarray) -> np.ndarray:
     return out.reshape(faces.shape)
 
 
-def _crossing_counts(faces: np.ndarray, distances: np.ndarray, step: np.ndarray,
-                     L: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(first, count)``, both ``(B, f)``: per region and face, ``⌊lo / step⌋`` and the number of levels
-    ``step · j`` (``j = 1..L``) with ``lo < step · j ≤ hi`` (``lo``, ``hi``: the face's smallest and largest
-    corner values). ``⌊· / step⌋`` is monotone, so it is taken per vertex once (as small integers capped at
-    ``L + 1``) and the faces compare integers; a region with ``step ≤ 0`` crosses nothing."""
+def _face_codes(faces: np.ndarray, distances: np.ndarray, step: np.ndarray, L: int) -> list[np.ndarray]:
+    """The ``(B, f)`` codes ``min(⌊D / step⌋, L + 1)`` of each face's corners ``0, 1, 2`` (small integers; a
+    region with ``step ≤ 0`` gets ``L + 1`` everywhere). ``⌊· / step⌋`` is monotone, so ``D < step · j`` is
+    ``code < j`` for every level ``j = 1..L``: it is taken per vertex once and the faces compare integers."""
     kind = np.int8 if L + 1 <= np.iinfo(np.int8).max else np.int16
     with np.errstate(invalid="ignore", divide="ignore"):
         q = distances / step[:, None]
@@ -209,13 +207,23 @@ def _crossing_counts(faces: np.ndarray, distances: np.ndarray, step: np.ndarray,
     np.floor(q, out=q)
     np.minimum(q, L + 1, out=q)
     codes = q.astype(kind)
-    a, b, c = (np.take(codes, faces[:, k], axis=1) for k in range(3))
+    return [np.take(codes, faces[:, k], axis=1) for k in range(3)]
+
+
+def _counts(a: np.ndarray, b: np.ndarray, c: np.ndarray, L: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(first, count)``, both ``(B, f)`` from the corner codes of :func:`_face_codes`: per region and face,
+    the code of its smallest corner value ``lo`` and the number of levels ``step · j`` (``j = 1..L``) with
+    ``lo < step · j ≤ hi`` (``hi`` its largest); a region with ``step ≤ 0`` crosses nothing."""
     lo = np.minimum(np.minimum(a, b), c)
     hi = np.maximum(np.maximum(a, b), c)
     np.minimum(hi, L, out=hi)
     hi -= lo
     np.maximum(hi, 0, out=hi)
     return lo, hi
+
+
+#: ``_ROTATIONS[o]``: a face's corners starting at corner ``o`` (the odd corner of a crossing, below).
+_ROTATIONS = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]], dtype=np.int64)
 
 
 def band_contour_statistics(corners: np.ndarray, faces: np.ndarray, distances: np.ndarray, scopes: np.ndarray,
@@ -230,40 +238,88 @@ def band_contour_statistics(corners: np.ndarray, faces: np.ndarray, distances: n
     distances taken to the contour's barycentre (all components of a level together). ``edge_weights``:
     :func:`edge_multiplicity` of ``faces`` (or of the whole mesh, restricted to ``faces``: the same where
     ``faces`` holds every face around a region's vertices), computed when not given.
+
+    Each (region, face, level) crossing is handled once, from its face's **odd corner** ``o``: the one
+    corner on its side of the level (below it while the other two are not, or the reverse), found from
+    the integer codes of :func:`_face_codes` (no sorting of corners, no search for the crossed edges). The
+    segment joins the level's points on the two edges at ``o``, ``P_o + t_k (P_k − P_o)`` with
+    ``t_k = (c − D_o) / (D_k − D_o)``, ``k = o+1, o+2`` (the interpolation of :func:`edge_segments` up to
+    round-off). The barycentre takes both ends of every segment (each point once per face); the
+    distribution takes each point once, at the first face of its edge, weighted by ``edge_weights`` (the
+    same repeated values, half as many to sort). Coordinates are processed one axis at a time (long,
+    contiguous passes).
     """
     B, L = distances.shape[0], int(n_levels)
+    nf = faces.shape[0]
+    G = B * L
+    if B == 0 or nf == 0:
+        return np.zeros((B, L)), np.zeros((B, L, bins))
     u = distances.shape[1]
     step = scopes / L
-    first, count = _crossing_counts(faces, distances, step, L)
-    where = np.flatnonzero(count)
-    nb, nf = np.divmod(where, faces.shape[0])
-    reps = np.take(count, where).astype(np.int64)
-    first = np.take(first, where)
-    owner = np.repeat(np.arange(nb.size), reps)
-    offset = np.arange(owner.size) - np.repeat(np.cumsum(reps) - reps, reps)
-    level_index = (np.take(first, owner) + 1 + offset).astype(np.int64)          # 1..L
-    b, f = np.take(nb, owner), np.take(nf, owner)
-    # the corner values of each (region, face, level), gathered from the flat (B·u) field
-    vals = np.take(distances.reshape(-1), np.take(faces, f, axis=0) + (b * u)[:, None])
-    segments, edge = edge_segments(corners, f, vals, level_index * np.take(step, b), with_edges=True)
-    group = b * L + level_index - 1
-    G = B * L
-    chord = segments[:, 1] - segments[:, 0]
-    perimeters = np.bincount(group, weights=np.sqrt(np.einsum("ij,ij->i", chord, chord)), minlength=G).reshape(B, L)
-    # each end point once per face: a point on an edge shared by faces counts once, weighted by their number
-    multiplicity = edge_multiplicity(faces) if edge_weights is None else edge_weights
-    weight = np.take(multiplicity.reshape(-1), (f * 3)[:, None] + edge).reshape(-1)
-    one = np.flatnonzero(weight)
-    weight = np.take(weight, one)
-    points = np.take(segments.reshape(-1, 3), one, axis=0)
-    pg = np.take(np.repeat(group, 2), one)
-    n_points = np.maximum(np.bincount(pg, weights=weight, minlength=G), 1)
-    centre = np.stack([np.bincount(pg, weights=points[:, k] * weight, minlength=G) / n_points for k in range(3)],
-                      axis=1)
-    points -= np.take(centre, pg, axis=0)
-    radii = np.sqrt(np.einsum("ij,ij->i", points, points))
-    spreads = grouped_trimmed_histograms(pg, radii, G, bins, trim, weight).reshape(B, L, bins)
-    return perimeters, spreads
+    codes = _face_codes(faces, distances, step, L)
+    first, count = _counts(*codes, L)
+    flat = np.flatnonzero(count != 0)                   # (region, face) pairs; a bool array's is the fast one
+    bi = flat // nf
+    fi = flat - bi * nf
+    reps = np.take(count.reshape(-1), flat)
+    level = np.take(first.reshape(-1), flat).astype(np.int64) + 1               # the lowest level crossed, 1..L
+    if reps.size and int(reps.max()) > 1:                                       # faces crossing several levels
+        reps = reps.astype(np.int64)
+        owner = np.repeat(np.arange(flat.size), reps)
+        level = np.take(level, owner) + np.arange(owner.size) - np.repeat(np.cumsum(reps) - reps, reps)
+        bi, fi, flat = np.take(bi, owner), np.take(fi, owner), np.take(flat, owner)
+    # the odd corner: with s corners below the level (1 or 2), the corner whose side differs from s − 1
+    below = [np.take(code.reshape(-1), flat) < level for code in codes]
+    pair = (below[0].view(np.int8) + below[1] + below[2]) == 2
+    odd = (below[1] != pair).view(np.int8) + 2 * (below[2] != pair).view(np.int8)
+    base = fi * 3
+    at = [base + np.take(_ROTATIONS[:, j], odd) for j in range(3)]             # face-flat corners o, o+1, o+2
+    shift = bi * u
+    vertex_values = distances.reshape(-1)
+    values = [np.take(vertex_values, np.take(faces.reshape(-1), a) + shift) for a in at]
+    c = level * np.take(step, bi)
+    t1 = (c - values[0]) / (values[1] - values[0])
+    t2 = (c - values[0]) / (values[2] - values[0])
+    group = bi * L + (level - 1)
+    xyz = corners.reshape(-1, 3)
+    chord_sq = np.zeros(t1.size)
+    ends = []                                                                   # per axis: the two level points
+    for k in range(3):
+        x = xyz[:, k]
+        x0 = np.take(x, at[0])
+        p1 = np.take(x, at[1])
+        p1 -= x0
+        p1 *= t1
+        p1 += x0
+        p2 = np.take(x, at[2])
+        p2 -= x0
+        p2 *= t2
+        p2 += x0
+        d = p1 - p2
+        d *= d
+        chord_sq += d
+        ends.append((p1, p2))
+    perimeters = np.bincount(group, weights=np.sqrt(chord_sq), minlength=G).reshape(B, L)
+    # the barycentre of a contour's points, each once per face (both ends of every segment); a point on an
+    # edge shared by faces is the same in each of them up to round-off
+    n_points = 2 * np.maximum(np.bincount(group, minlength=G), 1)
+    r1, r2 = np.zeros(t1.size), np.zeros(t1.size)
+    for p1, p2 in ends:
+        at_group = np.take(np.bincount(group, weights=p1 + p2, minlength=G) / n_points, group)
+        p1 -= at_group
+        p2 -= at_group
+        p1 *= p1
+        p2 *= p2
+        r1 += p1
+        r2 += p2
+    # the distribution: each point once, weighted by the faces sharing its edge (half as many values to sort)
+    multiplicity = (edge_multiplicity(faces) if edge_weights is None else edge_weights).reshape(-1)
+    w1, w2 = np.take(multiplicity, at[0]), np.take(multiplicity, at[2])         # edges o and o − 1
+    one, two = np.flatnonzero(w1 > 0), np.flatnonzero(w2 > 0)
+    radii = np.sqrt(np.concatenate([np.take(r1, one), np.take(r2, two)]))
+    spreads = grouped_trimmed_histograms(np.concatenate([np.take(group, one), np.take(group, two)]), radii, G, bins,
+                                         trim, np.concatenate([np.take(w1, one), np.take(w2, two)]))
+    return perimeters, spreads.reshape(B, L, bins)
 
 
 def band_sums(distances: np.ndarray, scopes: np.ndarray, n_bands: int, weights: np.ndarray) -> np.ndarray:

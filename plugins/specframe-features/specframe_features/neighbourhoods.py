@@ -84,6 +84,12 @@ class Neighbourhoods:
         cols = np.concatenate([F[:, 1], F[:, 2], F[:, 0], F[:, 0], F[:, 1], F[:, 2], np.arange(n)])
         #: vertex → itself and its one-ring (the corners of every face it belongs to)
         self.ring = sp.csr_matrix((np.ones(rows.size, dtype=np.float32), (rows, cols)), shape=(n, n))
+        #: vertex → faces, to select a block's faces by its columns (:func:`local_faces`)
+        self.incidence = FaceIncidence(F, n)
+
+    def local_faces(self, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`local_faces` of the field's mesh on ``columns``, through :attr:`incidence`."""
+        return local_faces(self.field.shape.faces, columns, self.field.n_vertices, self.incidence)
 
     @classmethod
     def of(cls, field: BiharmonicField) -> "Neighbourhoods":
@@ -151,11 +157,44 @@ class Neighbourhoods:
             yield self.block(c[pos], pos, radius)
 
 
-def local_faces(faces: np.ndarray, columns: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+def local_faces(faces: np.ndarray, columns: np.ndarray, n: int,
+                incidence: "FaceIncidence | None" = None) -> tuple[np.ndarray, np.ndarray]:
     """``(ids (f',), local (f', 3))``: the faces whose three corners are all in ``columns (u,)`` (sorted
-    vertex ids of a mesh with ``n`` vertices), in their original order, renumbered into ``columns``."""
+    vertex ids of a mesh with ``n`` vertices), in their original order, renumbered into ``columns``.
+
+    With ``incidence`` (the :class:`FaceIncidence` of ``faces``) only the faces around ``columns`` are
+    visited (a cost proportional to the columns); without it, one pass over every face."""
+    if incidence is not None:
+        ids = incidence.inside(columns)
+        where = np.empty(n, dtype=np.int64)             # read at the columns only: no pass over all vertices
+        where[columns] = np.arange(columns.size)
+        return ids, where[faces[ids]]
     where = np.full(n, -1, dtype=np.int64)
     where[columns] = np.arange(columns.size)
     local = where[faces]
     ids = np.flatnonzero((local >= 0).all(axis=1))
     return ids, local[ids]
+
+
+class FaceIncidence:
+    """Vertex → face incidence of ``faces (f, 3)`` on ``n`` vertices: for each vertex, the face of each of
+    its corners (a face listed once per corner it has there, so a degenerate face twice)."""
+
+    def __init__(self, faces: np.ndarray, n: int):
+        corners = np.asarray(faces, dtype=np.int64).reshape(-1)
+        order = np.argsort(corners, kind="stable")
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(corners, minlength=n))]).astype(np.int64)
+        #: faces by vertex (ascending face ids within a vertex)
+        self.faces = order // 3
+
+    def inside(self, columns: np.ndarray) -> np.ndarray:
+        """Sorted ids of the faces whose three corners are in ``columns`` (distinct vertex ids): a face is
+        listed once per corner it has in ``columns``, so exactly those listed three times."""
+        start = self.indptr[columns]
+        count = self.indptr[columns + 1] - start
+        total = int(count.sum())
+        if total < 3:
+            return np.empty(0, dtype=np.int64)
+        offset = np.repeat(start - (np.cumsum(count) - count), count)
+        listed = np.sort(np.take(self.faces, offset + np.arange(total)))
+        return listed[:-2][listed[:-2] == listed[2:]]

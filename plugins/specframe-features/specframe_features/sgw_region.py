@@ -30,7 +30,7 @@ from specframe.plugin.tags import Tags
 from . import contours as ct
 from .field import BiharmonicField
 from .metrics import METRICS, distance
-from .neighbourhoods import LocalBlock, local_faces
+from .neighbourhoods import LocalBlock, Neighbourhoods
 from .regions import DEFAULTS, RegionDescriptor
 from .wavelets import wavelet_magnitudes
 
@@ -117,7 +117,7 @@ class SGWRegion(RegionDescriptor):
                           distances, scopes)
 
     def _describe_local(self, field: BiharmonicField, prepared: _Prepared, block: LocalBlock) -> np.ndarray:
-        ids, faces = local_faces(field.shape.faces, block.columns, field.n_vertices)
+        ids, faces = Neighbourhoods.of(field).local_faces(block.columns)
         return self._rows(prepared.magnitudes[:, block.columns], prepared.corners[ids], faces,
                           prepared.edge_weights[ids], block.distances, block.scopes)
 

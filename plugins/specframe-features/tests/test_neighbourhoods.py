@@ -9,7 +9,7 @@ from specframe import Shape
 from specframe.mesh.generators import from_spec
 from specframe_features import contours as ct
 from specframe_features.field import BiharmonicField
-from specframe_features.neighbourhoods import Neighbourhoods, local_faces
+from specframe_features.neighbourhoods import FaceIncidence, Neighbourhoods, local_faces
 from specframe_features.regions import region_blocks, region_masks
 from specframe_features.sgw_region import SGWRegion
 
@@ -93,3 +93,53 @@ def test_local_rows_and_masks_equal_the_whole_field_computation(bumpy, radius):
     np.testing.assert_allclose(rows, np.vstack(full_rows), rtol=1e-10, atol=1e-12)
     np.testing.assert_array_equal(masks, np.vstack(full_masks))
     np.testing.assert_array_equal(region_masks(field, centres, radius), np.vstack(full_masks))
+
+
+def test_face_selection_through_the_incidence_equals_the_pass_over_every_face(bumpy):
+    F = bumpy.faces
+    n = bumpy.n_vertices
+    extra = np.array([[0, 0, 1], [5, 6, 7], [5, 6, 7], [7, 6, 5]])     # degenerate, repeated, non-manifold
+    faces = np.vstack([F, extra])
+    incidence = FaceIncidence(faces, n)
+    rng = np.random.default_rng(2)
+    subsets = [np.array([0, 1]), np.array([0, 1, 5, 6, 7]), np.arange(n), np.array([3])]
+    subsets += [np.sort(rng.choice(n, size, replace=False)) for size in (10, 200, n - 5)]
+    for columns in subsets:
+        ids, local = local_faces(faces, columns, n)
+        fast_ids, fast_local = local_faces(faces, columns, n, incidence)
+        np.testing.assert_array_equal(fast_ids, ids)
+        np.testing.assert_array_equal(fast_local, local)
+        np.testing.assert_array_equal(columns[fast_local], faces[fast_ids])
+    field = BiharmonicField.of(bumpy, 80)
+    block = next(Neighbourhoods.of(field).blocks([4, 9, 300], 0.3, 3))
+    ids, local = Neighbourhoods.of(field).local_faces(block.columns)
+    expect = local_faces(field.shape.faces, block.columns, n)
+    np.testing.assert_array_equal(ids, expect[0])
+    np.testing.assert_array_equal(local, expect[1])
+
+
+@pytest.mark.parametrize("levels", [4, 15])
+def test_band_statistics_of_an_open_mesh_equal_the_contour_by_contour_definition(levels):
+    """Boundary edges (a level point in one face only) and, with many levels, faces crossing several."""
+    shape = Shape(from_spec("gen:hemisphere"))
+    field = BiharmonicField.of(shape, 60)
+    F, V = field.shape.faces, field.shape.vertices
+    centres = np.array([0, 11, 50, shape.n_vertices - 1])
+    D = field.distances(centres)
+    scopes = 0.6 * D.max(axis=1)
+    perimeters, spreads = ct.band_contour_statistics(V[F], F, D, scopes, levels, 10, 0.05)
+    several = 0
+    for b in range(len(centres)):
+        step = scopes[b] / levels
+        crossed = np.zeros(len(F), int)
+        for j in range(levels):
+            level = step * (j + 1)
+            crossed += ct.crossing_faces(D[b][F], level)
+            segments = ct.level_segments(V[F], D[b][F], level)
+            assert perimeters[b, j] == pytest.approx(ct.perimeter(segments), rel=1e-12, abs=1e-15)
+            points = ct.contour_points(segments)
+            r = np.linalg.norm(points - points.mean(axis=0), axis=1) if len(points) else points[:, 0]
+            np.testing.assert_allclose(spreads[b, j], ct.trimmed_histogram(r, 10, 0.05), atol=1e-12)
+        several += int((crossed > 1).sum())
+    if levels == 15:
+        assert several > 0

@@ -142,6 +142,31 @@ def trimmed_histogram(distances: np.ndarray, bins: int, trim: float) -> np.ndarr
     return np.bincount(idx, minlength=bins) / kept.size
 
 
+def _by_group_and_value(groups: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(groups, values, order)`` with ``order`` sorting by group, then by value within a group (equal
+    values are interchangeable: in any order).
+
+    Non-negative finite values sort by one key ``group · S + value`` with ``S`` a power of two above twice
+    the largest value: rounding is monotone, so the key never inverts two values of a group, only merges
+    values closer than its resolution into ties, which may come out in either order; the result is
+    checked, and where a group's values are out of order (such a tie), they are sorted by value, then
+    stably by group, as a pair of sorts does in every case."""
+    top = float(values.max())
+    if top >= 0 and float(values.min()) >= 0 and np.isfinite(top):
+        S = 2.0 ** (int(np.frexp(top)[1]) + 1) if top > 0 else 1.0
+        order = np.argsort(groups * S + values)
+        g, v = np.take(groups, order), np.take(values, order)
+        step = g[1:] - g[:-1]
+        if not ((step < 0).any() or ((step == 0) & (v[1:] < v[:-1])).any()):
+            return g, v, order
+    order = np.argsort(values)
+    keys = np.take(groups, order)
+    if int(groups.max()) <= np.iinfo(np.int16).max:     # a stable sort of small integers is a radix sort
+        keys = keys.astype(np.int16)
+    order = np.take(order, np.argsort(keys, kind="stable"))
+    return np.take(groups, order), np.take(values, order), order
+
+
 def grouped_trimmed_histograms(groups: np.ndarray, values: np.ndarray, n_groups: int, bins: int,
                                trim: float, counts: np.ndarray | None = None) -> np.ndarray:
     """:func:`trimmed_histogram` of the ``values`` of each group at once: ``(n_groups, bins)``.
@@ -153,12 +178,7 @@ def grouped_trimmed_histograms(groups: np.ndarray, values: np.ndarray, n_groups:
     out = np.zeros((n_groups, bins))
     if values.size == 0:
         return out
-    order = np.argsort(values)                          # equal values are interchangeable: any order
-    keys = np.take(groups, order)
-    if n_groups <= np.iinfo(np.int16).max:              # a stable sort of small integers is a radix sort
-        keys = keys.astype(np.int16)
-    order = np.take(order, np.argsort(keys, kind="stable"))     # by group, by value within a group
-    g, v = np.take(groups, order), np.take(values, order)
+    g, v, order = _by_group_and_value(groups, values)
     w = np.ones(v.size, np.int64) if counts is None else np.take(np.asarray(counts, np.int64), order)
     total = np.bincount(g, weights=w, minlength=n_groups).astype(np.int64)        # N per group
     starts = np.concatenate([[0], np.cumsum(total)[:-1]])

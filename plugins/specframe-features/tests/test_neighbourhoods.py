@@ -143,3 +143,20 @@ def test_band_statistics_of_an_open_mesh_equal_the_contour_by_contour_definition
         several += int((crossed > 1).sum())
     if levels == 15:
         assert several > 0
+
+
+def test_group_and_value_order_with_ties_below_the_keys_resolution():
+    """The one-key sort falls back to two sorts where values closer than its resolution come out inverted."""
+    rng = np.random.default_rng(7)
+    groups = rng.integers(0, 300, 5000)
+    near = np.round(rng.random(5000), 2) + rng.integers(0, 3, 5000) * 1e-15      # ties the key merges
+    for values in (rng.random(5000), near, np.zeros(5000)):
+        g, v, order = ct._by_group_and_value(groups, values)
+        np.testing.assert_array_equal(g, groups[order])
+        np.testing.assert_array_equal(v, values[order])
+        same = g[1:] == g[:-1]
+        assert (g[1:] >= g[:-1]).all() and (v[1:][same] >= v[:-1][same]).all()
+        counts = rng.integers(1, 4, 5000)
+        expect = ct.grouped_trimmed_histograms(np.repeat(groups, counts), np.repeat(values, counts), 300, 10, 0.05)
+        np.testing.assert_allclose(ct.grouped_trimmed_histograms(groups, values, 300, 10, 0.05, counts), expect,
+                                   atol=1e-12)

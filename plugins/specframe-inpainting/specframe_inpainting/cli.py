@@ -29,7 +29,7 @@ methods (what each is best at, docs/benchmarks.md#inpainting):
                    on held-back known vertices; it falls back to thin-plate where the dictionary does
                    not lower the held-back error: ties LSM on random missing vertices (within ~1 %,
                    never more than 5 % below), below the smoothing baselines on some small damaged
-                   regions; slower (eigenbases and cross-validation: tens of seconds at 8k vertices)
+                   regions; slower (eigenbases and cross-validation: 5-8 s at 8k vertices)
   sparse           the dissertation (l1 on the MHB; any --dictionary/--solver): sparse codes, not accuracy
   sparse_smooth    sparse estimate + thin-plate interpolation of its residual
   lsm              least-squares meshes (w = 1000): fast smooth recovery, a fraction of a second at 48k vertices

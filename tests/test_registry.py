@@ -8,6 +8,7 @@ import textwrap
 import warnings
 from importlib import metadata
 
+import numpy as np
 import pytest
 
 from specframe.plugin import registry

@@ -92,7 +92,7 @@ def test_cross_validation_falls_back_to_thin_plate_or_beats_it_on_held_back_vert
 
 def test_local_and_global_modes_agree_on_a_small_region():
     mesh = shapes.bumpy_sphere(4)
-    n, V = mesh.n_vertices, mesh.vertices
+    V = mesh.vertices
     centre = V[0]
     region = np.linalg.norm(V - centre, axis=1) < 0.25
     known = ~region

@@ -153,7 +153,7 @@ class L1(Solver):
 
     def _solve_group(self, problem, ch, L, budget, eps, default_alpha, nu_max):
         Yg = problem.Y[:, ch]
-        m, n_rows = problem.m, problem.n_rows
+        m = problem.m
         norm_y = problem.norm(Yg)
         zero = Solution(0.0, np.zeros((m, ch.size)), np.zeros_like(Yg), norm_y, 0)
         alpha_max = dual_norm(problem.correlate(Yg), self.joint) if norm_y > 0 else 0.0

@@ -109,7 +109,6 @@ def _ritz_banded(Hb: np.ndarray, c1: int, theta_below_max: float | None, n_top: 
 
 def _dense_complement(C: sp.csr_matrix, Ylt: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """All eigenpairs of C in the orthogonal complement of the rows of ``Ylt`` (dense; small n)."""
-    n = C.shape[0]
     if Ylt is None or Ylt.shape[0] == 0:
         mu, X = np.linalg.eigh(C.toarray())
         return mu, X

@@ -12,6 +12,12 @@ distance ``max_j D(c, j)`` (which sets ``S``). Both come from the spectral embed
   the farthest vertex from ``c`` is among those whose upper bound reaches the largest lower bound;
   their exact distances give ``max_j D(c, j)`` exactly.
 
+* **Clusters**: the vertices are grouped into the leaves of a kd-tree on their head coordinates (at most
+  :data:`CLUSTER` each), with centroid ``μ_k``, radius ``ρ_k`` and largest tail ``τ_k``: for every member
+  ``‖h_c − μ_k‖ − ρ_k ≤ ‖h_c − h_j‖ ≤ ‖h_c − μ_k‖ + ρ_k``. A block first bounds whole clusters, then takes
+  the head distances only to the members of the clusters that can hold a region vertex or the farthest
+  vertex, so the pruning costs the clusters and the regions, not ``B × n``.
+
 Both bounds are mathematical, not approximations: every distance used afterwards is computed from all
 ``m'`` coordinates (one ``(B, u) × m'`` product over the block's columns, the same expansion
 ``‖E_c‖² + ‖E_j‖² − 2 E_c·E_j`` as :meth:`BiharmonicField.distances`), so rows equal those of the whole
@@ -34,6 +40,8 @@ from .field import BLOCK_BYTES, BiharmonicField, check_centres
 HEAD = 16
 #: Relative margin on squared distances against round-off (of ``max ‖E‖²``).
 MARGIN = 1e-9
+#: Vertices per cluster (a kd-tree leaf on the head coordinates) whose bounds prune whole clusters.
+CLUSTER = 64
 
 
 @dataclass(frozen=True)
@@ -74,9 +82,11 @@ class Neighbourhoods:
         # ‖h_c − h_j‖² = [h_c, ‖h_c‖², 1] · [−2 h_j, 1, ‖h_j‖²]: one product, no passes over (B, n)
         self._left = np.hstack([self.head, self.head_sq[:, None], ones])
         self._right = np.ascontiguousarray(np.hstack([-2.0 * self.head, ones, self.head_sq[:, None]]).T)
+        self._right_rows = np.ascontiguousarray(self._right.T)        # (n, k + 2): gathered by vertex
         self.tail = np.sqrt(np.maximum(field._sq - self.head_sq, 0.0))
         self.tail_max = float(self.tail.max(initial=0.0))
         self.margin = MARGIN * float(field._sq.max(initial=0.0))
+        self._clusters()
         mesh = field.shape.mesh
         F = mesh.faces
         n = mesh.n_vertices
@@ -117,32 +127,95 @@ class Neighbourhoods:
         np.sqrt(d, out=d)
         return d
 
-    def _lower_sq(self, c: np.ndarray) -> np.ndarray:
-        """``(B, n)`` squared head distances ``‖h_c − h_j‖²`` (lower bounds of ``D²``; a round-off below 0
-        near the centre is left: the comparisons carry :attr:`margin`)."""
-        return self._left[c] @ self._right
+    def _clusters(self) -> None:
+        """Vertex clusters (the leaves of a kd-tree on the head coordinates, at most :data:`CLUSTER` vertices
+        each): per cluster its centroid ``μ_k`` (as the right factor of the expansion), its radius
+        ``ρ_k = max ‖h_j − μ_k‖`` and its largest tail ``τ_k``, which bound every member at once."""
+        n = self.head.shape[0]
+        tree = cKDTree(self.head, leafsize=CLUSTER)
+        leaves, stack = [], [tree.tree]
+        while stack:
+            node = stack.pop()
+            if node.lesser is None:
+                leaves.append(node.start_idx)
+            else:
+                stack += [node.lesser, node.greater]
+        #: vertex ids by cluster, and each cluster's slice of them
+        self._members = np.asarray(tree.indices, dtype=np.int64)
+        self._starts = np.append(np.sort(np.asarray(leaves, dtype=np.int64)), n)
+        h = self.head[self._members]
+        size = np.diff(self._starts)
+        mu = np.add.reduceat(h, self._starts[:-1], axis=0) / size[:, None]
+        spread = np.sqrt(np.einsum("ij,ij->i", *(2 * [h - np.repeat(mu, size, axis=0)])))
+        self._rho = np.maximum.reduceat(spread, self._starts[:-1]) * (1 + 1e-9)
+        self._tau = np.maximum.reduceat(self.tail[self._members], self._starts[:-1])
+        #: the right factor at one member of each cluster (its head distance: a lower bound of D)
+        self._first = np.ascontiguousarray(self._right[:, self._members[self._starts[:-1]]])
+        mu_sq = np.einsum("ij,ij->i", mu, mu)
+        self._centroids = np.ascontiguousarray(np.hstack([-2.0 * mu, np.ones((mu.shape[0], 1)), mu_sq[:, None]]).T)
 
-    def max_distances(self, c: np.ndarray, lower_sq: np.ndarray | None = None) -> np.ndarray:
-        """``(B,)`` exact ``max_j D(c, j)`` from the bounds (see the module doc)."""
-        lb = self._lower_sq(c) if lower_sq is None else lower_sq
-        need = lb.max(axis=1) - self.margin            # every D² reaching the farthest lower bound
+    def _cluster_bounds(self, left: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``, both ``(B, K)``: bounds of ``‖h_c − h_j‖`` over every member ``j`` of each cluster,
+        ``‖h_c − μ_k‖ ∓ ρ_k`` (``left``: the centres' rows of the expansion; :attr:`margin` on the square)."""
+        d2 = left @ self._centroids
+        np.maximum(d2, 0.0, out=d2)
+        lo = np.sqrt(np.maximum(d2 - self.margin, 0.0)) - self._rho
+        np.maximum(lo, 0.0, out=lo)
+        d2 += self.margin
+        hi = np.sqrt(d2, out=d2)
+        hi += self._rho
+        return lo, hi
+
+    def _members_of(self, clusters: np.ndarray) -> np.ndarray:
+        """The vertex ids of the clusters where ``clusters (K,)`` is True."""
+        k = np.flatnonzero(clusters)
+        start, stop = self._starts[k], self._starts[k + 1]
+        count = stop - start
+        return np.take(self._members, np.repeat(start - (np.cumsum(count) - count), count) + np.arange(count.sum()))
+
+    def _lower_sq(self, c: np.ndarray, columns: np.ndarray | None = None) -> np.ndarray:
+        """``(B, n)`` (or ``(B, u)`` on ``columns``) squared head distances ``‖h_c − h_j‖²`` (lower bounds of
+        ``D²``; a round-off below 0 near the centre is left: the comparisons carry :attr:`margin`)."""
+        return self._left[c] @ (self._right if columns is None else self._right_rows[columns].T)
+
+    def max_distances(self, c: np.ndarray, lower_sq: np.ndarray | None = None,
+                      bounds: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """``(B,)`` exact ``max_j D(c, j)`` from the bounds (see the module doc): on every vertex when
+        ``lower_sq (B, n)`` is given, else on the members of the clusters whose upper bound
+        ``(‖h_c − μ_k‖ + ρ_k)² + (‖t_c‖ + τ_k)²`` reaches a lower bound of the largest distance (the
+        squared head distance to one member of each cluster): the farthest vertex is among them
+        (``bounds``: :meth:`_cluster_bounds` of ``c`` when already taken)."""
         tc = self.tail[c]
+        if lower_sq is None:
+            left = self._left[c]
+            _, hi = self._cluster_bounds(left) if bounds is None else bounds
+            need = (left @ self._first).max(axis=1) - self.margin
+            upper = hi ** 2 + (tc[:, None] + self._tau[None, :]) ** 2
+            columns = self._members_of((upper >= need[:, None]).any(axis=0))
+            lb = self._lower_sq(c, columns)
+            need = np.maximum(need, lb.max(axis=1, initial=-np.inf) - self.margin)
+        else:
+            columns, lb = np.arange(lower_sq.shape[1]), lower_sq
+            need = lb.max(axis=1) - self.margin            # every D² reaching the farthest lower bound
         # a first cut with the largest tail, then the exact upper bound on the few left
         maybe = np.flatnonzero((lb >= (need - (tc + self.tail_max) ** 2)[:, None]).any(axis=0))
-        upper = np.take(lb, maybe, axis=1) + (tc[:, None] + self.tail[maybe][None, :]) ** 2
-        far = maybe[(upper >= need[:, None]).any(axis=0)]
+        upper = np.take(lb, maybe, axis=1) + (tc[:, None] + self.tail[columns[maybe]][None, :]) ** 2
+        far = columns[maybe[(upper >= need[:, None]).any(axis=0)]]
         return self._exact(c, far).max(axis=1, initial=0.0)
 
     def block(self, c: np.ndarray, positions: np.ndarray, radius: float) -> LocalBlock:
         """The :class:`LocalBlock` of the regions of ``radius`` (a fraction of each centre's largest
-        distance) around ``c``."""
-        lb = self._lower_sq(c)
-        top = self.max_distances(c, lb)
+        distance) around ``c``: the head distances are taken only to the members of the clusters whose
+        lower bound ``‖h_c − μ_k‖ − ρ_k`` is within a region's scope (no pass over every vertex)."""
+        bounds = self._cluster_bounds(self._left[c])
+        top = self.max_distances(c, bounds=bounds)
         scopes = radius * top
-        near = (lb <= (scopes ** 2 + self.margin)[:, None]).any(axis=0)
-        near[c] = True
-        closed = (self.ring @ near.astype(np.float32)) > 0
-        columns = np.flatnonzero(closed)
+        reach = (scopes ** 2 + self.margin)[:, None]
+        maybe = self._members_of((bounds[0] ** 2 <= reach).any(axis=0))
+        near = np.zeros(self.field.n_vertices, dtype=np.float32)
+        near[maybe[(self._lower_sq(c, maybe) <= reach).any(axis=0)]] = 1.0
+        near[c] = 1.0
+        columns = np.flatnonzero((self.ring @ near) > 0)
         d = self._exact(c, columns)
         d[np.arange(c.size), np.searchsorted(columns, c)] = 0.0
         return LocalBlock(c, positions, columns, d, top, scopes)

@@ -160,3 +160,23 @@ def test_group_and_value_order_with_ties_below_the_keys_resolution():
         expect = ct.grouped_trimmed_histograms(np.repeat(groups, counts), np.repeat(values, counts), 300, 10, 0.05)
         np.testing.assert_allclose(ct.grouped_trimmed_histograms(groups, values, 300, 10, 0.05, counts), expect,
                                    atol=1e-12)
+
+
+def test_cluster_bounds_hold_for_every_member_and_prune_to_the_same_blocks(bumpy):
+    field = BiharmonicField.of(bumpy, 80)
+    hood = Neighbourhoods(field, head=6)
+    centres = np.array([0, 3, 200, 411, 640, 641, 17])
+    lo, hi = hood._cluster_bounds(hood._left[centres])
+    head = np.sqrt(np.maximum(hood._lower_sq(centres), 0.0))                       # (B, n)
+    cluster = np.repeat(np.arange(lo.shape[1]), np.diff(hood._starts))
+    by_vertex = np.empty(field.n_vertices, int)
+    by_vertex[hood._members] = cluster
+    assert (lo[:, by_vertex] <= head + 1e-7).all() and (head <= hi[:, by_vertex] + 1e-7).all()
+    assert np.sort(hood._members_of(np.ones(lo.shape[1], bool))).tolist() == list(range(field.n_vertices))
+    np.testing.assert_array_equal(hood.max_distances(centres), hood.max_distances(centres, hood._lower_sq(centres)))
+    for radius in (0.05, 0.3, 0.9):
+        block = hood.block(centres, np.arange(centres.size), radius)
+        lb = hood._lower_sq(centres)
+        near = (lb <= (block.scopes ** 2 + hood.margin)[:, None]).any(axis=0)   # the pass over every vertex
+        near[centres] = True
+        np.testing.assert_array_equal(block.columns, np.flatnonzero((hood.ring @ near.astype(np.float32)) > 0))

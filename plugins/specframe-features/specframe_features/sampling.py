@@ -94,7 +94,7 @@ def farthest_point_sampling(mesh, count: int, seeds, *, global_steps: int = GLOB
             if graph is None:
                 graph = _edge_graph(mesh)
             new = dijkstra(graph, indices=nxt, limit=float(dist[nxt]), min_only=True)
-        np.minimum(dist, new, out=dist, where=usable)
+        np.minimum(dist, new, out=dist)                          # unusable vertices stay at −inf
         dist[nxt] = 0.0
         steps += 1
     return np.asarray(chosen, dtype=np.int64)

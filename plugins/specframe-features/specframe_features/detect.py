@@ -202,17 +202,22 @@ def detect(query_shape, query_name: str, point, scope: Scope, collection: list[s
     """Detect the regions of ``collection`` (mesh paths, ``gen:`` specs or Mesh objects) most similar to
     the query region (``point``, ``scope``) on ``query_shape``; see the module doc."""
     from specframe._util.pool import map_local
+    from specframe._util.threads import limited_blas
 
     if not collection:
         raise ParameterError("the collection is empty: give the meshes to search with --in MESH [MESH ...]")
     rate = check_sampling(sampling)
     top = check_top(top)
     start = time.perf_counter()
-    query = make_query(query_shape, query_name, point, scope)
-    desc = make_descriptor(descriptor, descriptor_params, fraction=query.fraction, n_bands=query.n_bands,
-                           signal=signal)
-    query_row = np.asarray(desc.describe_regions(query_shape, [query.region]) if hasattr(desc, "describe_regions")
-                           else desc.describe(query_shape, np.array([query.point])), dtype=np.float64)
+    # the query's eigenbasis and row under the BLAS policy the collection's meshes run under (map_local):
+    # on busy shared cores extra BLAS threads made the query's eigenbasis several times slower, erratically
+    with limited_blas():
+        query = make_query(query_shape, query_name, point, scope)
+        desc = make_descriptor(descriptor, descriptor_params, fraction=query.fraction, n_bands=query.n_bands,
+                               signal=signal)
+        query_row = np.asarray(desc.describe_regions(query_shape, [query.region])
+                               if hasattr(desc, "describe_regions")
+                               else desc.describe(query_shape, np.array([query.point])), dtype=np.float64)
     t_query = time.perf_counter() - start
     items = [item if not isinstance(item, (str, os.PathLike)) else os.fspath(item) for item in collection]
     found = map_local(_search_mesh, [(item, desc, rate) for item in items], jobs=jobs,

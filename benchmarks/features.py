@@ -806,10 +806,14 @@ def render(results: dict) -> str:
                "a block of nearby candidates (the leaf order of a kd-tree on their first embedding coordinates) takes "
                "a lower bound of the biharmonic distance from the first 16 embedding coordinates to find a superset "
                "of its regions' vertices and an upper bound (the rest's norms) to find each centre's farthest vertex, "
-               "then exact distances only on those vertices and their one-ring; the contour statistics run on the "
-               "faces that cross a level (`specframe_features.neighbourhoods`). Rows equal those of the whole-field "
-               "computation up to round-off (`tests/test_neighbourhoods.py`). The commit of the full run above "
-               "predates this (its rows computed every candidate's distances to every vertex)."]
+               "both first on clusters of vertices (kd-tree leaves with centroid, radius and largest tail) and then "
+               "on the members of the clusters they keep, then exact distances only on those vertices and their "
+               "one-ring, whose faces it takes through a vertex-to-face incidence; the contour statistics handle "
+               "each crossing of a face and a level once, from the face's corner on its own side of the level "
+               "(`specframe_features.neighbourhoods`, `specframe_features.contours`). Rows equal those of the "
+               "whole-field computation up to round-off (`plugins/specframe-features/tests/test_neighbourhoods.py`). "
+               "The commit of the full run above predates this (its rows computed every candidate's distances to "
+               "every vertex)."]
         parts.append("\n".join(md))
 
     # --- Table 5.2

@@ -53,8 +53,9 @@ def functional_map(T: np.ndarray, phi_a: np.ndarray, phi_b: np.ndarray, mass_a: 
 
 
 def zoomout(C: np.ndarray, phi_a: np.ndarray, phi_b: np.ndarray, k_end: int,
-            mass_a: np.ndarray | None = None) -> np.ndarray:
-    """ZoomOut from ``C (k0, k0)`` to ``(k_end, k_end)``, one eigenfunction per step (Melzi et al. 2019).
+            mass_a: np.ndarray | None = None, step: int = 1) -> np.ndarray:
+    """ZoomOut from ``C (k0, k0)`` to ``(k_end, k_end)``, ``step`` eigenfunctions per step (the last step
+    ends at ``k_end``; Melzi et al. 2019).
 
     ``phi_a (n_a, ≥ k_end)``, ``phi_b (n_b, ≥ k_end)``: the eigenvectors on every vertex (``mass_a`` given)
     or on a subsample of each shape (``mass_a=None``; the least squares of each step then reuse one QR
@@ -64,7 +65,8 @@ def zoomout(C: np.ndarray, phi_a: np.ndarray, phi_b: np.ndarray, k_end: int,
     q = r = None
     if mass_a is None and k_end > k0:
         q, r = sla.qr(phi_a[:, :k_end], mode="economic")
-    for k in range(k0 + 1, k_end + 1):
+    sizes = list(range(k0 + step, k_end, step)) + [k_end] if k_end > k0 else []
+    for k in sizes:
         T = vertex_map(C, phi_a, phi_b)
         pulled = phi_b[T, :k]
         if mass_a is not None:

@@ -12,8 +12,8 @@ shape, cached in HDF5, so every matcher here works on the same operator and a se
 Pipeline: WKS descriptors (``n_descriptors``), a ``k_init × k_init`` functional map fitted with the
 descriptor, Laplacian-commutativity and descriptor-commutativity terms (optionally the orientation term
 of Ren et al. 2018, ``w_orient``, which tells a shape from its mirror image), then ZoomOut from ``k_init``
-to ``k_init + iterations`` eigenfunctions, and the point-to-point map by nearest neighbours in the
-spectral embedding. Shapes with fewer than six non-zero eigenpairs (a few vertices) have no room for a
+to ``k_init + step × iterations`` eigenfunctions (``step`` at a time), and the point-to-point map by nearest
+neighbours in the spectral embedding. Shapes with fewer than six non-zero eigenpairs (a few vertices) have no room for a
 functional map and are mapped by nearest heat kernel signature instead. Two combinations a user would try:
 
 * ``guide="hkt"`` (or any registered matcher): that matcher's pairs are landmarks of the descriptor
@@ -67,11 +67,13 @@ class ZoomOutMatcher(Matcher):
     Parameters
     ----------
     n_eigenvectors : int, default 150
-        Eigenpairs computed (ZoomOut ends at ``k_init + iterations``; must not exceed it).
+        Eigenpairs computed (ZoomOut ends at ``k_init + step × iterations``; must not exceed it).
     k_init : int, default 30
         Size of the fitted functional map.
     iterations : int, default 70
-        ZoomOut steps (one eigenfunction each: the map ends at ``k_init + iterations``).
+        ZoomOut steps (``step`` eigenfunctions each: the map ends at ``k_init + step × iterations``).
+    step : int, default 1
+        Eigenfunctions added per ZoomOut step (Melzi et al.'s step size; 1 is the published default).
     n_descriptors : int, default 100
         WKS energies, of which every ``descriptor_step``-th (default 5) enters the energy (pyFM's
         ``subsample_step``).
@@ -94,13 +96,14 @@ class ZoomOutMatcher(Matcher):
     name = "zoomout"
     summary = "functional maps refined by ZoomOut, optionally from landmarks or an initial map"
 
-    def __init__(self, n_eigenvectors: int = 150, k_init: int = 30, iterations: int = 70,
+    def __init__(self, n_eigenvectors: int = 150, k_init: int = 30, iterations: int = 70, step: int = 1,
                  n_descriptors: int = 100, descriptor_step: int = 5, w_descr: float = 1.0, w_lap: float = 0.01, w_dcomm: float = 0.1,
                  w_orient: float = 0.0, landmarks=None, guide: str | None = None, initial: str | None = None,
                  subsample: int = 2000, engine: str = "specframe"):
         check_int("n_eigenvectors", n_eigenvectors, low=4, owner=self.name)
         check_int("k_init", k_init, low=2, owner=self.name)
         check_int("iterations", iterations, low=0, owner=self.name)
+        check_int("step", step, low=1, owner=self.name)
         check_int("n_descriptors", n_descriptors, low=2, owner=self.name)
         check_int("descriptor_step", descriptor_step, low=1, owner=self.name)
         check_int("subsample", subsample, low=0, owner=self.name)
@@ -109,9 +112,9 @@ class ZoomOutMatcher(Matcher):
         self.subsample, self.engine = subsample, engine
         for key, value in (("w_descr", w_descr), ("w_lap", w_lap), ("w_dcomm", w_dcomm), ("w_orient", w_orient)):
             check_float(key, value, low=0.0, owner=self.name)
-        if k_init + iterations > n_eigenvectors:
-            raise ParameterError(f"zoomout: k_init + iterations ({k_init} + {iterations}) exceeds n_eigenvectors "
-                                 f"({n_eigenvectors}); raise n_eigenvectors or lower iterations")
+        if k_init + step * iterations > n_eigenvectors:
+            raise ParameterError(f"zoomout: k_init + step × iterations ({k_init} + {step} × {iterations}) exceeds "
+                                 f"n_eigenvectors ({n_eigenvectors}); raise n_eigenvectors or lower iterations")
         for key, value in (("guide", guide), ("initial", initial)):
             if value is not None and (not isinstance(value, str) or not value):
                 raise ParameterError(f"zoomout: {key} must be a matcher's name (e.g. 'hkt') or None, got {value!r}")
@@ -119,7 +122,7 @@ class ZoomOutMatcher(Matcher):
         if (landmarks is not None or guide is not None) and initial is not None:
             raise ParameterError("zoomout: give landmarks or guide (to steer the fit) or initial (a map to refine), "
                                  "not both")
-        self.n_eigenvectors, self.k_init, self.iterations = n_eigenvectors, k_init, iterations
+        self.n_eigenvectors, self.k_init, self.iterations, self.step = n_eigenvectors, k_init, iterations, step
         self.descriptor_step = descriptor_step
         self.n_descriptors, self.w_descr, self.w_lap, self.w_dcomm = n_descriptors, w_descr, w_lap, w_dcomm
         self.w_orient, self.landmarks, self.guide, self.initial = w_orient, landmarks, guide, initial
@@ -137,7 +140,7 @@ class ZoomOutMatcher(Matcher):
         kb = HeatKernels.of(shape_b, self.n_eigenvectors)
         if min(ka.values.size - ka.n_zero, kb.values.size - kb.n_zero) < MIN_SPECTRUM:
             return _signature_nearest(ka, kb)
-        k_end = min(self.k_init + self.iterations, ka.values.size, kb.values.size)
+        k_end = min(self.k_init + self.step * self.iterations, ka.values.size, kb.values.size)
         k0 = min(self.k_init, k_end)
         start = None
         if self.initial is not None:
@@ -177,9 +180,9 @@ class ZoomOutMatcher(Matcher):
         if start is not None:
             C = functional_map(start, sa.vectors[:, :k0], sb.vectors[:, :k0], sa.mass)
         if sub_a is not None:
-            C = zoomout(C, sa.vectors[sub_a], sb.vectors[sub_b], k_end)
+            C = zoomout(C, sa.vectors[sub_a], sb.vectors[sub_b], k_end, step=self.step)
         else:
-            C = zoomout(C, sa.vectors, sb.vectors, k_end, mass_a=sa.mass)
+            C = zoomout(C, sa.vectors, sb.vectors, k_end, mass_a=sa.mass, step=self.step)
         return vertex_map(C, sa.vectors, sb.vectors)
 
     def _pyfm_engine(self, ka, kb, marks, k0, k_end, start, subsampled):
@@ -204,14 +207,15 @@ class ZoomOutMatcher(Matcher):
                       w_orient=self.w_orient)
             p2p = np.asarray(model.get_p2p(), dtype=np.int64)
         if k_end > k0:
+            nit = max(1, (k_end - k0) // self.step)          # pyFM has no shorter last step
             if subsampled:
                 from pyFM.spectral import mesh_FM_to_p2p
 
                 sub = (farthest_points(kb.shape.vertices, self.subsample), farthest_points(ka.shape.vertices, self.subsample))
-                fm = mesh_zoomout_refine_p2p(p2p, mesh_b, mesh_a, k0, nit=k_end - k0, step=1, subsample=sub)
+                fm = mesh_zoomout_refine_p2p(p2p, mesh_b, mesh_a, k0, nit=nit, step=self.step, subsample=sub)
                 p2p = mesh_FM_to_p2p(fm, mesh_b, mesh_a)
             else:
-                _, p2p = mesh_zoomout_refine_p2p(p2p, mesh_b, mesh_a, k0, nit=k_end - k0, step=1, return_p2p=True)
+                _, p2p = mesh_zoomout_refine_p2p(p2p, mesh_b, mesh_a, k0, nit=nit, step=self.step, return_p2p=True)
         return p2p
 
     def _guided(self, shape_a, shape_b):

@@ -88,6 +88,45 @@ def test_zoomout_refinement_equals_pyfms(pair):
     assert (ours == truth).mean() > 0.95
 
 
+def test_zoomout_by_steps_equals_pyfms(pair):
+    """Several eigenfunctions per step (Melzi et al.'s step size, as the default pipeline runs it): the same
+    sizes 15, 20, …, 40 and the same vertex map as pyFM's ZoomOut with ``step=5``."""
+    from pyFM.refine.zoomout import mesh_zoomout_refine_p2p
+
+    from specframe_matching.zoomout import _pyfm, _trimesh
+
+    ka, kb, truth = pair
+    _, TriMesh = _pyfm()
+    rng = np.random.default_rng(1)
+    start = truth.copy()
+    noisy = rng.random(start.size) < 0.3
+    start[noisy] = rng.integers(0, kb.n_vertices, noisy.sum())
+    _, p2p = mesh_zoomout_refine_p2p(start, _trimesh(kb, TriMesh), _trimesh(ka, TriMesh), 10, nit=6, step=5,
+                                     return_p2p=True)
+    sa, sb = Spectrum.of(ka), Spectrum.of(kb)
+    C = functional_map(start, sa.vectors[:, :10], sb.vectors[:, :10], sa.mass)
+    C = zoomout(C, sa.vectors, sb.vectors, 40, mass_a=sa.mass, step=5)
+    assert C.shape == (40, 40)
+    ours = vertex_map(C, sa.vectors, sb.vectors)
+    assert (ours == p2p).mean() > 0.99
+    assert (ours == truth).mean() > 0.95
+
+
+def test_zoomout_last_step_ends_at_k_end(pair):
+    """A step that does not divide the range: sizes 13, 18, 21 — the same as three single steps."""
+    ka, kb, truth = pair
+    sa, sb = Spectrum.of(ka), Spectrum.of(kb)
+    C0 = functional_map(truth, sa.vectors[:, :8], sb.vectors[:, :8], sa.mass)
+    C = zoomout(C0, sa.vectors, sb.vectors, 21, mass_a=sa.mass, step=5)
+    ref = C0
+    for k in (13, 18, 21):
+        ref = zoomout(ref, sa.vectors, sb.vectors, k, mass_a=sa.mass, step=k - ref.shape[0])
+    assert C.shape == (21, 21)
+    np.testing.assert_allclose(C, ref, atol=1e-12)
+    assert (vertex_map(C, sa.vectors, sb.vectors) == truth).mean() > 0.95  # from the true map, it stays
+    assert zoomout(C0, sa.vectors, sb.vectors, 8, mass_a=sa.mass, step=5) is C0   # nothing to add
+
+
 def test_zoomout_on_samples_uses_least_squares(pair):
     """On row subsets the step's least squares through one QR equals numpy's lstsq."""
     ka, kb, truth = pair

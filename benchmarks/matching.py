@@ -22,7 +22,8 @@ Pairs (every one seeded):
 
 Pipelines, all through ``specframe_matching.match.run_match`` on the same ``Shape`` objects:
 ``hkt`` (sparse: only its pairs are evaluated), ``hierarchical`` (initial=hkt), ``zoomout``,
-``zoomout`` with ``w_orient=1``, ``zoomout`` with ``guide="hkt"``, ``zoomout`` with
+``zoomout`` with ``w_orient=1``, ``zoomout`` with ``guide="hkt"``, the same zoomed out to 200
+eigenfunctions by steps of 5 (the default of ``specframe match``), ``zoomout`` with
 ``initial="hierarchical"``, and — an oracle reference, not a pipeline users have — ``hierarchical`` with
 10 ground-truth landmarks (farthest-point samples of A, paired through the truth map); last, plain ``zoomout``
 on pyFM's engine (``engine="pyfm"``), the peer the specframe engine is compared with on every pair. Before the
@@ -86,6 +87,8 @@ PIPELINES = (
     ("zoomout", "zoomout", {}, False),
     ("zoomout w_orient=1", "zoomout", {"w_orient": 1.0}, False),
     ("zoomout guide=hkt", "zoomout", {"guide": "hkt"}, False),
+    ("zoomout guide=hkt to 200 (default)", "zoomout", {"guide": "hkt", "n_eigenvectors": 200, "iterations": 34, "step": 5},
+     False),
     ("zoomout initial=hierarchical", "zoomout", {"initial": "hierarchical"}, False),
     ("hierarchical + 10 true landmarks (oracle)", "hierarchical", {}, True),
     ("zoomout engine=pyfm (peer)", "zoomout", {"engine": "pyfm"}, False),

@@ -10,9 +10,11 @@ import numpy as np
 from specframe.errors import ParameterError
 
 #: The default pipeline of ``specframe match``: the best measured one (docs/benchmarks.md#matching), functional
-#: maps + ZoomOut guided by the hkt feature pairs (``DEFAULT_PARAMS``).
+#: maps + ZoomOut guided by the hkt feature pairs, zoomed out to all 200 eigenfunctions hkt computes anyway
+#: (``DEFAULT_PARAMS``: 30 → 200 by steps of 5, which keeps a 15k-vertex pair within its time target; plain
+#: ``zoomout`` stops at 100).
 DEFAULT_METHOD = "zoomout"
-DEFAULT_PARAMS = {"guide": "hkt"}
+DEFAULT_PARAMS = {"guide": "hkt", "n_eigenvectors": 200, "iterations": 34, "step": 5}
 
 
 def pipeline(method: str | None, params: dict | None) -> tuple[str, dict]:

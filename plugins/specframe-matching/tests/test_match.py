@@ -157,11 +157,34 @@ def test_correspondence_task_on_a_pairs_file(tmp_path, bumpy):
 
 
 def test_the_default_pipeline_is_zoomout_guided_by_hkt():
-    from specframe_matching.match import pipeline
+    from specframe_matching.hkt import HeatKernelTensorMatcher
+    from specframe_matching.match import DEFAULT_PARAMS, pipeline
+    from specframe_matching.zoomout import ZoomOutMatcher
 
-    assert pipeline(None, None) == ("zoomout", {"guide": "hkt"})
-    assert pipeline(None, {"k_init": 20}) == ("zoomout", {"guide": "hkt", "k_init": 20})
+    assert pipeline(None, None) == ("zoomout", DEFAULT_PARAMS) and DEFAULT_PARAMS["guide"] == "hkt"
+    assert pipeline(None, {"k_init": 20}) == ("zoomout", {**DEFAULT_PARAMS, "k_init": 20})
     assert pipeline("zoomout", None) == ("zoomout", {})          # named: the plain peer
+    # it zooms out to every eigenfunction the guide computes (no larger eigenbasis), plain zoomout to 100
+    default, plain = ZoomOutMatcher(**DEFAULT_PARAMS), ZoomOutMatcher()
+    assert default.k_init + default.step * default.iterations == default.n_eigenvectors == HeatKernelTensorMatcher().n_eigenvectors
+    assert (plain.k_init, plain.iterations, plain.step) == (30, 70, 1)
+
+
+def test_the_default_pipeline_recovers_a_moved_relabelled_copy(bumpy):
+    copy, perm = permuted(rigidly_moved(bumpy, seed=7), seed=8)
+    result = run_match(Shape(bumpy), Shape(copy), truth=_truth_of_permutation(perm))
+    assert result.quality.mean == 0.0 and result.orientation > 0.99
+    same = run_match(Shape(bumpy), Shape(bumpy))
+    assert (same.dense == np.arange(bumpy.n_vertices)).all()
+
+
+def test_zoomout_step_is_checked():
+    from specframe_matching.zoomout import ZoomOutMatcher
+
+    with pytest.raises(ParameterError, match="step"):
+        ZoomOutMatcher(step=0)
+    with pytest.raises(ParameterError, match="step"):
+        ZoomOutMatcher(step=5, iterations=30)                   # 30 + 5 × 30 > 150 eigenpairs
 
 
 def test_zoomout_on_a_subsample_keeps_the_map_of_a_relabelled_copy(bumpy):

@@ -169,7 +169,8 @@ def versus_draco(meshes: dict, img, img_rel: str, jobs: int, fast: bool, log) ->
           "(left) and geometry only (right: the file minus its connectivity section; Draco's file minus a "
           "connectivity-only Draco file, `benchmarks/_draco.py`). **specframe**: the default codec (`sormp` + "
           "`sgw_mhb` with 6 scales, per-patch rate–distortion choice, residual layer, traversal order, smoothing "
-          f"auto), one analysis per mesh and one file per `--bpv` target in {{{', '.join(map(str, targets))}}}; "
+          f"auto), one analysis per mesh and one file per `--bpv` target in {{{', '.join(map(str, targets))}}} "
+          "and at each KG file's size; "
           "**KG**: Karni–Gotsman as published (`rate_distortion=False`) through the same file format at Γ × bits = "
           f"{{{', '.join(f'{r:g}' for r in kg_r)}}} × {{{', '.join(map(str, kg_b))}}}; **Draco**: DracoPy, "
           f"edgebreaker, level 7, quantization bits {DRACO_BITS[0]}..{DRACO_BITS[-1]}. Lines: Pareto fronts; "
@@ -179,8 +180,11 @@ def versus_draco(meshes: dict, img, img_rel: str, jobs: int, fast: bool, log) ->
     header = ["mesh"] + [f"{c} ≤ {b:g}" for b in TOTAL_BUDGETS for c in ("specframe", "KG", "Draco")]
     for name, mesh in meshes.items():
         log(f"{name} ({mesh.n_vertices:,} vertices)")
-        ours, seconds[name] = specframe_points(mesh, targets, jobs, log)
         kg = kg_points(mesh, kg_r, kg_b, jobs, log)
+        # the grid of targets plus each KG file's own size: "never worse than KG at its own rate" is asked of
+        # the codec directly (one analysis serves every target)
+        ours, seconds[name] = specframe_points(mesh, sorted({*targets, *(round(p["total"], 4) for p in kg)}),
+                                               jobs, log)
         draco = draco_points(mesh)
         log("  Draco " + ", ".join(f"{p['what'][6:]} {p['total']:.2f} bpv {p['error']:.2e}" for p in draco))
         png = img / f"rd-{name}.png"
@@ -212,7 +216,10 @@ def versus_draco(meshes: dict, img, img_rel: str, jobs: int, fast: bool, log) ->
                                 f"{d['error']:.2e}" for p, d in dominated_all[name]) + ")"
                if dominated_all[name] else "")
             + "; at equal total bpv ≤ 6: " + ("; ".join(equal_lines[name]) or "no specframe point ≤ 6 bpv")
-            + f"; KG points with no specframe point as good at no more bits: {len(worse_kg)} of {len(kg)}.")
+            + f"; KG files with no specframe file at most as large and as accurate (specframe asked for each KG "
+              f"file's size): {len(worse_kg)} of {len(kg)}"
+            + (" (" + "; ".join(f"{p['what']} {p['total']:.2f} bpv {p['error']:.2e}" for p in worse_kg) + ")"
+               if worse_kg else "") + ".")
         md += [f"![rate–distortion, {name}]({img_rel}/rd-{name}.png) ([CSV]({img_rel}/rd-{name}.csv))", ""]
     show("Best geometric error at or below a total-bpv budget (its bpv)", header, rows)
     ok1 = all(not d for d in dominated_all.values())
@@ -274,7 +281,7 @@ def timing(meshes: dict, jobs: int, log) -> tuple[str, list[str]]:
     rows, notes = [], []
     for name in [m for m in TIME_TARGETS if m in meshes]:
         mesh = meshes[name]
-        repeats = 2 if mesh.n_vertices < 10_000 else 1
+        repeats = 3 if mesh.n_vertices < 10_000 else 2  # the best of the repeats: the least noisy on a shared machine
         results = [compress(mesh, 0.2, jobs=jobs, hausdorff=False) for _ in range(repeats)]
         result = min(results, key=lambda r: r.report.seconds)
         enc = result.report.seconds

@@ -9,7 +9,11 @@ or, with ``joint=True``, the group lasso ``½ ‖Y − A X‖²_w + α Σ_j ‖X
 
     min_x  ‖x‖₁  subject to  ‖y − A x‖_w ≤ ε ‖y‖_w                    (eq. 4.4.4, ε relative)
 
-Solved by FISTA with adaptive restart (:mod:`._fista`) along a regularization path: ``path`` values of
+Solved along a regularization path — by FISTA with adaptive restart (:mod:`._fista`, ``engine="fista"``,
+the default: matrix-free, any dictionary, the group lasso too) or by coordinate descent on the explicit
+observed-row dictionary (``engine="cd"``: :func:`specframe_pursuit.cd.weighted_lasso`, celer or
+scikit-learn; the same objective, about 10× faster on an MHB; the inpainting ``sparse`` method picks it
+for explicit dictionaries) — with ``path`` values of
 ``α`` in geometric sequence from ``α_max = ‖Aᵀ W y‖_∞`` (the smallest ``α`` with a zero solution; the
 largest row norm for the group lasso) down to the target, each warm-started from the previous. The
 constrained form is the penalized one at the ``α`` where the residual meets ε (the lasso residual grows
@@ -46,12 +50,13 @@ import warnings
 
 import numpy as np
 
-from specframe.errors import ParameterError
+from specframe.errors import ParameterError, ResourceLimitError
 from specframe.plugin.interfaces import Solver, SparseCode
 from specframe.plugin.params import check_bool, check_choice, check_float, check_int
 from specframe.plugin.tags import Tags
 
 from ._code import GroupResult, assemble, channel_groups
+from .cd import DEFAULT_MAX_BYTES, weighted_lasso
 from ._fista import Fista, Solution, dual_norm, lipschitz
 from ._path import CONTINUE, DONE, VIOLATE, follow
 from ._problem import prepare
@@ -60,6 +65,9 @@ from ._warnings import ConvergenceWarning
 #: Coefficients at most this fraction of the largest one are dropped from the support.
 SUPPORT_RTOL = 1e-12
 MODES = ("penalized", "constrained")
+ENGINES = ("fista", "cd")
+#: Duality-gap tolerance of each coordinate-descent solve (relative; celer's and scikit-learn's convention).
+CD_TOL = 1e-8
 
 
 class L1(Solver):
@@ -87,19 +95,29 @@ class L1(Solver):
         excess of the objective). Not the residual tolerance: that is ``solve(tol=...)``.
     alpha_min_ratio : float in (0, 1)
         The smallest ``α`` searched by the constrained form and the default ``α``, as a fraction of ``α_max``.
+    engine : 'fista' (default) or 'cd'
+        How each ``α`` of the path is solved: restarted FISTA (matrix-free: only products with the
+        dictionary and its transpose), or coordinate descent on the observed-row dictionary, materialized
+        (``n_r × m`` float64, at most 2 GiB; the same objective, about 10× faster than FISTA on an MHB;
+        not with ``joint``).
     """
 
     name = "l1"
-    summary = "lasso / BPDN (penalized or eps-constrained) by restarted FISTA along a regularization path"
+    summary = "lasso / BPDN (penalized or eps-constrained) along a regularization path: restarted FISTA, or " \
+              "coordinate descent on explicit dictionaries (engine='cd')"
 
     def __specframe_tags__(self) -> Tags:
         return replace(super().__specframe_tags__(),
                        simultaneous=False, exact_recovery=False, monotone_residuals=False)
 
     def __init__(self, alpha=None, epsilon=None, mode="penalized", joint=False, path=20, max_iter=2000,
-                 tol=1e-6, alpha_min_ratio=1e-4):
+                 tol=1e-6, alpha_min_ratio=1e-4, engine="fista"):
         owner = type(self).name
         check_choice("mode", mode, MODES, owner=owner)
+        check_choice("engine", engine, ENGINES, owner=owner)
+        if engine == "cd" and joint:
+            raise ParameterError(f"{owner}: engine='cd' solves each channel alone; the group lasso (joint=True) "
+                                 "runs on engine='fista'")
         check_float("alpha", alpha, low=0.0, low_open=True, allow_none=True, owner=owner)
         check_float("epsilon", epsilon, low=0.0, allow_none=True, owner=owner)
         if mode == "penalized" and epsilon is not None:
@@ -121,6 +139,8 @@ class L1(Solver):
         self.max_iter = max_iter
         self.tol = tol
         self.alpha_min_ratio = alpha_min_ratio
+        self.engine = engine
+
 
     def solve(self, atoms, Y, *, rows=None, n_atoms=None, tol=None) -> SparseCode:
         owner = self.name
@@ -129,6 +149,12 @@ class L1(Solver):
         if self.mode == "constrained" and eps is None:
             raise ParameterError(f"{owner}: mode='constrained' needs a residual bound: L1(epsilon=...) or "
                                  "solve(..., tol=...)")
+        engine = self.engine
+        if engine == "cd" and 8 * problem.n_rows * problem.m > DEFAULT_MAX_BYTES:
+            raise ResourceLimitError(f"{owner}: engine='cd' would materialize the dictionary on the observed rows "
+                                     f"({problem.n_rows} × {problem.m}, "
+                                     f"{8 * problem.n_rows * problem.m / 2**30:.2f} GiB, above 2 GiB): use "
+                                     "engine='fista' (matrix-free), a smaller dictionary or local patches")
         L = 1.01 * lipschitz(problem)
         c = problem.Y.shape[1]
         groups = channel_groups(c, self.joint)
@@ -136,7 +162,7 @@ class L1(Solver):
         nu_max = float(np.sqrt(problem.squared_norms().max())) if default_alpha else 0.0
         results, unmet, not_converged = [], 0, 0
         for ch in groups:
-            res, missed, nc = self._solve_group(problem, ch, L, budget, eps, default_alpha, nu_max)
+            res, missed, nc = self._solve_group(problem, ch, L, budget, eps, default_alpha, nu_max, engine)
             results.append(res)
             unmet += missed
             not_converged += nc
@@ -151,7 +177,7 @@ class L1(Solver):
                        stacklevel=2)
         return assemble(results, c)
 
-    def _solve_group(self, problem, ch, L, budget, eps, default_alpha, nu_max):
+    def _solve_group(self, problem, ch, L, budget, eps, default_alpha, nu_max, engine="fista"):
         Yg = problem.Y[:, ch]
         m = problem.m
         norm_y = problem.norm(Yg)
@@ -182,7 +208,10 @@ class L1(Solver):
                 return DONE
             return CONTINUE
 
-        fista = Fista(problem, Yg, L, joint=self.joint, max_iter=self.max_iter, tol=self.tol)
+        if engine == "cd":
+            fista = _CoordinateDescent(problem, Yg, max_epochs=50 * self.max_iter)
+        else:
+            fista = Fista(problem, Yg, L, joint=self.joint, max_iter=self.max_iter, tol=self.tol)
         final, accepted = follow(lambda a, warm: fista.solve(a, warm.X, warm.AX), zero, alphas, classify)
         missed = int(eps is not None and final.residual > eps * norm_y and classify(final) == CONTINUE
                      and final.alpha <= end * (1 + 1e-12))
@@ -204,6 +233,27 @@ class L1(Solver):
         history[-1] = problem.norm(problem.Y[:, ch] - problem.apply(X)) if support else problem.norm(problem.Y[:, ch])
         first = [int(entry[j]) + 1 for j in support]
         return GroupResult(ch, support, first, coefficients, history)
+
+
+class _CoordinateDescent:
+    """The lasso of one channel group at one ``α`` by coordinate descent, in :class:`Fista`'s form:
+    ``solve(alpha, X0, AX0) -> Solution`` on the explicit observed-row dictionary (``(n_r, m)`` float64,
+    rows scaled by ``√w``)."""
+
+    def __init__(self, problem, Y: np.ndarray, max_epochs: int):
+        self.problem, self.Y = problem, Y
+        self.A = problem.columns(np.arange(problem.m))
+        s = np.ones(problem.n_rows) if problem.w is None else np.sqrt(problem.w)
+        self.As, self.Ys = s[:, None] * self.A, s[:, None] * Y
+        self.max_epochs = max_epochs
+        self.not_converged = 0
+
+    def solve(self, alpha: float, X0: np.ndarray, AX0: np.ndarray | None = None) -> Solution:
+        X = weighted_lasso(self.As, self.Ys, alpha, tol=CD_TOL, max_epochs=self.max_epochs,
+                           warm=X0 if np.any(X0) else None)
+        AX = self.A @ X
+        support = int(np.count_nonzero((X != 0.0).any(axis=1)))
+        return Solution(float(alpha), X, AX, self.problem.norm(self.Y - AX), support)
 
 
 def refit_sigma(problem, Y: np.ndarray, X: np.ndarray, columns: dict) -> float:

@@ -204,15 +204,11 @@ def _sparse(mesh: Mesh, known: np.ndarray, Y: np.ndarray, *, dictionary: str, di
         elif not solver_cls.get_tags().get("simultaneous", False):
             raise ParameterError(f"channels='joint' needs a solver with one support for x, y, z; {solver!r} codes "
                                  "each channel on its own (use somp, smp, sormp, or l1)")
-    sol = registry.create("solver", solver, **sparams)  # bad parameters fail before any eigenbasis
+    sol = registry.create("solver", solver, **sparams)
     # The library's BLAS policy (one thread unless configured): the solvers' many (n × k)-by-(k × 3)
     # products are memory bound.
     with limited_blas():
         atoms, used, _ = _dictionary(mesh, dictionary, dictionary_params, cache, stages)
-        if (_accepts(solver_cls, "engine") and "engine" not in sparams and not sparams.get("joint")
-                and (isinstance(atoms, np.ndarray) or getattr(atoms, "explicit", False))):
-            # the same lasso by coordinate descent on the explicit dictionary (the MHB); FISTA for operators
-            sol = registry.create("solver", solver, **{**sparams, "engine": "cd"})
         t1 = time.perf_counter()
         rows = np.flatnonzero(known[used])
         code = sol.solve(atoms, Y[used], rows=rows)

@@ -12,8 +12,8 @@ or, with ``joint=True``, the group lasso ``½ ‖Y − A X‖²_w + α Σ_j ‖X
 Solved along a regularization path — by FISTA with adaptive restart (:mod:`._fista`, ``engine="fista"``,
 the default: matrix-free, any dictionary, the group lasso too) or by coordinate descent on the explicit
 observed-row dictionary (``engine="cd"``: :func:`specframe_pursuit.cd.weighted_lasso`, celer or
-scikit-learn; the same objective, about 10× faster on an MHB; the inpainting ``sparse`` method picks it
-for explicit dictionaries) — with ``path`` values of
+scikit-learn; the same objective; 8.3× faster than FISTA at one α on the cow's MHB, but not along the
+default scaled-lasso path, where many small α are solved to a tight gap) — with ``path`` values of
 ``α`` in geometric sequence from ``α_max = ‖Aᵀ W y‖_∞`` (the smallest ``α`` with a zero solution; the
 largest row norm for the group lasso) down to the target, each warm-started from the previous. The
 constrained form is the penalized one at the ``α`` where the residual meets ε (the lasso residual grows
@@ -98,8 +98,8 @@ class L1(Solver):
     engine : 'fista' (default) or 'cd'
         How each ``α`` of the path is solved: restarted FISTA (matrix-free: only products with the
         dictionary and its transpose), or coordinate descent on the observed-row dictionary, materialized
-        (``n_r × m`` float64, at most 2 GiB; the same objective, about 10× faster than FISTA on an MHB;
-        not with ``joint``).
+        (``n_r × m`` float64, at most 2 GiB; the same objective; faster than FISTA at a single α, not
+        along the default scaled-lasso path; not with ``joint``).
     """
 
     name = "l1"

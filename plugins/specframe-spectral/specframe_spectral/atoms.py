@@ -251,9 +251,6 @@ class EigenvectorAtoms(Atoms):
     eigenvalues : ndarray (k,)
     """
 
-    #: The columns are stored (``vectors``): solvers may work on them directly (e.g. coordinate descent).
-    explicit = True
-
     def __init__(self, vectors: np.ndarray, eigenvalues: np.ndarray, metadata: Mapping[str, np.ndarray],
                  mass: np.ndarray, *, dtype=np.float64):
         vectors = np.asarray(vectors, dtype=np.float64)

@@ -207,3 +207,54 @@ def start_workers(executor: str, *, jobs: int | None = None, scheduler: str | No
     if executor == "dask":
         return _dask(scheduler, jobs, connect_timeout)
     raise ParameterError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")
+
+
+def drive(workers: Workers, start_pool: Callable[[], Workers], items: list, run: Callable[[dict], Any], *,
+          payload: Callable[[Any], dict], finish: Callable[[Any, Any], None],
+          died: Callable[[Any, BaseException], Any], failed: Callable[[Any, BaseException], Any],
+          retries: int) -> Workers:
+    """Run ``run(payload(item))`` on ``workers`` for every item, in the list's order, at most
+    ``2 × slots`` at a time, and call ``finish(item, result)`` as each one ends.
+
+    A worker that dies breaks its whole pool: ``start_pool`` replaces it and the items in flight are
+    submitted again, each at most ``retries`` times (counted by its payload's ``"cell"``); past that its
+    result is ``died(item, exc)``. An executor that cannot run an item gives ``failed(item, exc)``. On any
+    exception (Ctrl-C included) the pool is cancelled and the exception goes on. Returns the workers to go
+    on with (a new pool when one broke).
+    """
+    from concurrent.futures.process import BrokenProcessPool
+
+    queue = list(reversed(items))  # pop() from the end: the list's order
+    in_flight: dict[cf.Future, Any] = {}
+    breaks: dict[str, int] = {}
+    try:
+        while queue or in_flight:
+            while queue and len(in_flight) < 2 * workers.slots:
+                item = queue.pop()
+                in_flight[workers.executor.submit(run_in_worker, run, payload(item))] = item
+            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+            broken = False
+            for future in done:
+                item = in_flight.pop(future)
+                try:
+                    result = future.result()
+                except BrokenProcessPool as exc:
+                    broken = True
+                    key = payload(item)["cell"]
+                    breaks[key] = breaks.get(key, 0) + 1
+                    if breaks[key] <= retries:
+                        queue.append(item)
+                        continue
+                    result = died(item, exc)
+                except Exception as exc:  # noqa: BLE001 - the executor failed, not the task
+                    result = failed(item, exc)
+                finish(item, result)
+            if broken:  # the rest of the pool is gone too
+                queue.extend(in_flight.values())
+                in_flight.clear()
+                workers.close(cancel=True)
+                workers = start_pool()
+    except BaseException:
+        workers.close(cancel=True)
+        raise
+    return workers

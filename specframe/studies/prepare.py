@@ -31,10 +31,8 @@ and counted in the run's summary, and the cells go on (a task computes what its 
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
 import time
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -147,8 +145,8 @@ def run_stages(planned: list[tuple[PrepareStage, dict]], task: str, workers, sta
     """Run every unit of the ``planned`` stages (:func:`plan_stages`) on ``workers`` (module doc); return
     ``(workers, summary)``: the workers to go on with (a new pool when one broke) and what was done
     (``summary``, filled as the units finish, so that it holds what was done when the run is interrupted)."""
-    from specframe.studies.executors import run_in_worker
     from specframe.studies.cellenv import progress_bar
+    from specframe.studies.executors import drive
 
     stages = [stage for stage, _ in planned]
     summary = summary if summary is not None else StageSummary()
@@ -157,44 +155,24 @@ def run_stages(planned: list[tuple[PrepareStage, dict]], task: str, workers, sta
     queue = [(stage, unit, {"task": task, "params": params, "unit": unit, "core_share": core_share,
                             "worker_cache": worker_cache, "cell": f"prepare {stage.key} {i}"})
              for stage, params in planned for i, unit in enumerate(stage.units)]
-    queue.reverse()  # pop() from the end: the stages' own order
     bar = progress_bar(len(queue), "prepare", progress)
-    in_flight: dict[cf.Future, tuple] = {}
-    breaks: dict[str, int] = {}
+
+    def finish(item, result) -> None:
+        stage, unit, _ = item
+        error = result.get("error")
+        stage.save(unit, result.get("value"), error)
+        summary.ran += 1
+        if error:
+            summary.failed.append(f"{stage.description}: {json.dumps(unit, default=str)}: {error}")
+        bar.update(1)
+
     try:
-        while queue or in_flight:
-            while queue and len(in_flight) < 2 * workers.slots:
-                item = queue.pop()
-                in_flight[workers.executor.submit(run_in_worker, run_unit, item[2])] = item
-            finished, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
-            broken = False
-            for future in finished:
-                stage, unit, job = item = in_flight.pop(future)
-                try:
-                    result = future.result()
-                except BrokenProcessPool as exc:
-                    broken = True
-                    breaks[job["cell"]] = breaks.get(job["cell"], 0) + 1
-                    if breaks[job["cell"]] <= retries:
-                        queue.append(item)
-                        continue
-                    result = {"error": f"the worker process died while preparing this unit ({exc})"}
-                except Exception as exc:  # noqa: BLE001 - the executor failed, not the task
-                    result = {"error": f"the executor could not run this unit: {type(exc).__name__}: {exc}"}
-                error = result.get("error")
-                stage.save(unit, result.get("value"), error)
-                summary.ran += 1
-                if error:
-                    summary.failed.append(f"{stage.description}: {json.dumps(unit, default=str)}: {error}")
-                bar.update(1)
-            if broken:
-                queue.extend(in_flight.values())
-                in_flight.clear()
-                workers.close(cancel=True)
-                workers = start_pool()
-    except BaseException:
-        workers.close(cancel=True)
-        raise
+        workers = drive(workers, start_pool, queue, run_unit, payload=lambda item: item[2], finish=finish,
+                        died=lambda item, exc: {"error": f"the worker process died while preparing this unit "
+                                                         f"({exc})"},
+                        failed=lambda item, exc: {"error": f"the executor could not run this unit: "
+                                                           f"{type(exc).__name__}: {exc}"},
+                        retries=retries)
     finally:
         bar.close()
         for stage in stages:

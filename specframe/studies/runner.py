@@ -21,14 +21,12 @@ Guarantees
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import functools
 import os
 import platform
 import socket
 import time
 import traceback
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -36,7 +34,7 @@ from typing import Any, Callable
 
 from specframe.errors import ParameterError
 from specframe.studies.config import EXECUTORS, WORKER_CACHES, Study
-from specframe.studies.executors import Workers, available_cores, check_jobs, run_in_worker, start_workers
+from specframe.studies.executors import Workers, available_cores, check_jobs, drive, start_workers
 from specframe.studies.cellenv import apply_worker_cache as _apply_worker_cache
 from specframe.studies.cellenv import cell_blas_threads, core_share as _core_share, progress_bar as _progress
 from specframe.studies.grid import Cell, expand, payload, submission_order
@@ -248,42 +246,15 @@ def run_study(study: Study, output: str | os.PathLike, *, executor: str = "proce
 
 def _drive(workers: Workers, start_pool: Callable[[], Workers], executor: str, queue: list[dict],
            store: ResultsStore, summary: RunSummary, bar) -> None:
-    """Submit at most ``2 × slots`` cells at a time; append each record as its cell finishes;
-    ``start_pool`` replaces a pool whose worker died."""
-    queue = list(reversed(queue))  # pop() from the end = submission order
-    in_flight: dict[cf.Future, dict] = {}
-    breaks: dict[str, int] = {}
-    try:
-        while queue or in_flight:
-            while queue and len(in_flight) < 2 * workers.slots:
-                job = queue.pop()
-                in_flight[workers.executor.submit(run_in_worker, run_cell, job)] = job
-            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
-            broken = False
-            for future in done:
-                job = in_flight.pop(future)
-                try:
-                    record = future.result()
-                except BrokenProcessPool as exc:
-                    broken = True
-                    breaks[job["cell"]] = breaks.get(job["cell"], 0) + 1
-                    if breaks[job["cell"]] <= POOL_RETRIES:
-                        queue.append(job)
-                        continue
-                    record = failure_record(job, exc, "the worker process died while running this cell "
-                                                      "(killed, or out of memory?)")
-                except Exception as exc:  # noqa: BLE001 - the executor failed, not the task
-                    record = failure_record(job, exc, f"the {executor} executor could not run this cell")
-                _save(record, store, summary, bar)
-            if broken:
-                for future, job in list(in_flight.items()):  # the rest of the pool is gone too
-                    queue.append(job)
-                in_flight.clear()
-                workers.close(cancel=True)
-                workers = start_pool()
-    except BaseException:
-        workers.close(cancel=True)
-        raise
+    """Run the cells of ``queue`` (:func:`~specframe.studies.executors.drive`: at most ``2 × slots`` at a
+    time, a pool whose worker died replaced); append each record as its cell finishes."""
+    workers = drive(workers, start_pool, queue, run_cell, payload=lambda job: job,
+                    finish=lambda job, record: _save(record, store, summary, bar),
+                    died=lambda job, exc: failure_record(job, exc, "the worker process died while running "
+                                                                   "this cell (killed, or out of memory?)"),
+                    failed=lambda job, exc: failure_record(job, exc, f"the {executor} executor could not run "
+                                                                     "this cell"),
+                    retries=POOL_RETRIES)
     workers.close()
 
 

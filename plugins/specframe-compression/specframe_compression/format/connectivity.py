@@ -273,9 +273,7 @@ def encode_faces(F, n_vertices: int) -> bytes:
 
 
 def _faces_head(data: bytes, where: str) -> tuple[ByteReader, int, int, int, int]:
-    if not isinstance(data, (bytes, bytearray, memoryview)):
-        raise CodecError(f"{where}: expected bytes, got {type(data).__name__}")
-    rd = ByteReader(bytes(data), where)
+    rd = ByteReader.of(data, where)
     fmt = rd.u8("the connectivity format")
     if fmt != _FACES_FORMAT:
         raise CodecError(f"{where}: unknown connectivity format {fmt} (this specframe reads {_FACES_FORMAT}): "

@@ -328,9 +328,7 @@ def _cumsum_nonneg(gaps: np.ndarray, what: str, where: str) -> np.ndarray:
 def decode_traversal(data: bytes, *, where: str = "<faces>") -> tuple[np.ndarray, int]:
     """Inverse of :func:`encode_traversal`: ``(faces (m, 3) int64, n_vertices)`` in the traversal's
     labels. Corrupt or truncated data raises :class:`~specframe.errors.CodecError`."""
-    if not isinstance(data, (bytes, bytearray, memoryview)):
-        raise CodecError(f"{where}: expected bytes, got {type(data).__name__}")
-    rd = ByteReader(bytes(data), where)
+    rd = ByteReader.of(data, where)
     version = rd.u8("the connectivity version")
     if version != _VERSION:
         raise CodecError(f"{where}: unknown traversal connectivity version {version} (this specframe reads "

@@ -268,9 +268,7 @@ def ints_method(data: bytes) -> str:
 def _ints_head(data: bytes, where: str) -> tuple[ByteReader, int, int]:
     """The reader after the method id and the count of an :func:`encode_ints` payload, the method and
     the count, which is refused if the payload could not hold it."""
-    if not isinstance(data, (bytes, bytearray, memoryview)):
-        raise CodecError(f"{where}: expected bytes, got {type(data).__name__}")
-    rd = ByteReader(bytes(data), where)
+    rd = ByteReader.of(data, where)
     method = rd.u8("the method id")
     if method not in _METHOD_NAMES:
         raise CodecError(f"{where}: unknown integer coding method {method} (this specframe knows 0-3): the "

@@ -78,6 +78,13 @@ class ByteReader:
     def __init__(self, data: bytes, where: str):
         self.data, self.where, self.pos = data, where, 0
 
+    @classmethod
+    def of(cls, data, where: str) -> "ByteReader":
+        """A reader of ``data`` (bytes, bytearray or memoryview; anything else is a :class:`CodecError`)."""
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise CodecError(f"{where}: expected bytes, got {type(data).__name__}")
+        return cls(bytes(data), where)
+
     def u8(self, what: str) -> int:
         if self.pos >= len(self.data):
             raise CodecError(f"{self.where}: truncated at byte {self.pos} (reading {what})")

@@ -57,6 +57,7 @@ import platform
 import shlex
 import sys
 import time
+import warnings
 from datetime import datetime, timezone
 from pathlib import Path
 from types import SimpleNamespace
@@ -551,8 +552,6 @@ def solver_timing(bench: Bench, meshes: Meshes, name: str = "cow", ratio: float 
                                   ("coordinate descent (cd, celer)", "cd", {"alpha": alpha, "backend": "celer"}),
                                   ("coordinate descent (cd, scikit-learn)", "cd", {"alpha": alpha, "backend": "sklearn"})):
         t0 = time.perf_counter()
-        import warnings
-
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             code = registry.create("solver", solver, **params).solve(atoms, Y, rows=rows)
@@ -569,8 +568,24 @@ def solver_timing(bench: Bench, meshes: Meshes, name: str = "cow", ratio: float 
             f"same objective ½‖y − Ax‖² + α‖x‖₁): coordinate descent (`cd`, celer) {cd_s:.2f} s against FISTA (`l1`) "
             f"{out['FISTA (l1, path of 20 α)'][0]:.2f} s along its default path ({ratio_fista:.1f}×) and "
             f"{out['FISTA (l1, path=1)'][0]:.2f} s at α directly; objectives in the table.")
-    md = ["### The lasso solvers on an explicit dictionary", "", md_table(header, rows_), "", f"* {line}", ""]
-    return "\n".join(md), [line]
+    # the sparse method's own path: the scaled-lasso default α, which walks many small α values
+    path = {}
+    for label, params in (("FISTA (engine='fista', the default)", {}), ("coordinate descent (engine='cd')",
+                                                                      {"engine": "cd"})):
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            code = registry.create("solver", "l1", **params).solve(atoms, Y, rows=rows)
+        path[label] = (time.perf_counter() - t0, int(np.asarray(code.support).size))
+        log(f"  l1 scaled-lasso default, {label}: {path[label][0]:.2f} s, {path[label][1]} atoms")
+    (f_s, f_n), (c_s, c_n) = path.values()
+    line2 = (f"`l1` with its scaled-lasso default α (what `sparse` runs: the path of 20 warm-started α down to the "
+             f"noise rule), the same rows: FISTA {f_s:.2f} s ({f_n} atoms), coordinate descent (`engine='cd'`) "
+             f"{c_s:.2f} s ({c_n} atoms) — {'faster' if c_s < f_s else 'not faster'} along that path, so "
+             "`sparse` keeps FISTA as its engine.")
+    md = ["### The lasso solvers on an explicit dictionary", "", md_table(header, rows_), "", f"* {line}",
+          f"* {line2}", ""]
+    return "\n".join(md), [line, line2]
 
 
 # --------------------------------------------------------------------------------------------
@@ -674,6 +689,7 @@ def regions(bench: Bench, meshes: Meshes, names, radii, methods=REGION_METHODS) 
     from specframe_inpainting.regions import ball
 
     rows, csv_rows, notes, centre_lines = [], [], [], []
+    to_best: dict[str, list[float]] = {}  # per method: its RMSE / the best smoothing baseline's, per region
     wins = {m: [] for m in ("joint", "sparse", "sparse_smooth") if m in methods}
     ratio_cols = [m for m in ("joint", "sparse", "sparse_smooth") if m in methods]
     for name in names:
@@ -694,6 +710,8 @@ def regions(bench: Bench, meshes: Meshes, names, radii, methods=REGION_METHODS) 
                 best_smooth = min(vals["thin_plate"], vals["lsm"], vals["harmonic"])
                 for m in wins:
                     wins[m].append((name, kind, rad, vals[m] <= best_smooth, vals[m] / best_smooth))
+                for m in methods:
+                    to_best.setdefault(m, []).append(vals[m] / best_smooth)
                 fm = mark_best(vals, False)
                 fp = mark_best(vals, True)
                 base = [name, f"{kind} (v {v})", f"{100 * rad:.0f} %", f"{int(region.sum()):,}"]
@@ -718,6 +736,8 @@ def regions(bench: Bench, meshes: Meshes, names, radii, methods=REGION_METHODS) 
                      f"{len(wins[m])} regions" + (f": {', '.join(beat)}" if beat else "")
                      + (f"; it does not in {', '.join(lose)}" if lose else "") + " (ratio = its RMSE / the best "
                      "smoothing baseline's).")
+    notes.append("Mean over the regions of each method's RMSE / the best smoothing baseline's (1 = always the best "
+                 "baseline): " + ", ".join(f"{TABLE_METHODS[m][0]} {np.mean(q):.3f}" for m, q in to_best.items()) + ".")
     for line in notes:
         log(line)
     md = ["### Contiguous damaged regions on CAD meshes", "",

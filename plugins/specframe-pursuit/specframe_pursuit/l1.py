@@ -12,8 +12,9 @@ or, with ``joint=True``, the group lasso ``½ ‖Y − A X‖²_w + α Σ_j ‖X
 Solved along a regularization path — by FISTA with adaptive restart (:mod:`._fista`, ``engine="fista"``,
 the default: matrix-free, any dictionary, the group lasso too) or by coordinate descent on the explicit
 observed-row dictionary (``engine="cd"``: :func:`specframe_pursuit.cd.weighted_lasso`, celer or
-scikit-learn; the same objective; 8.3× faster than FISTA at one α on the cow's MHB, but not along the
-default scaled-lasso path, where many small α are solved to a tight gap) — with ``path`` values of
+scikit-learn; the same objective; about 8× faster than FISTA at one α on the cow's MHB, but not along
+the default scaled-lasso path, where many small α are solved to a tight gap: docs/benchmarks.md#inpainting)
+— with ``path`` values of
 ``α`` in geometric sequence from ``α_max = ‖Aᵀ W y‖_∞`` (the smallest ``α`` with a zero solution; the
 largest row norm for the group lasso) down to the target, each warm-started from the previous. The
 constrained form is the penalized one at the ``α`` where the residual meets ε (the lasso residual grows

@@ -9,6 +9,7 @@ from specframe.cli.output import FORMATTER, Output, check_outputs, common_option
 from specframe.plugin.hooks import hookimpl
 
 from .detect import DEFAULT_DESCRIPTOR, DEFAULT_OVERLAP, DEFAULT_TOP
+from .refine import DEFAULT_STEPS
 from .regions import Scope
 from .sampling import DEFAULT_SAMPLING
 
@@ -23,8 +24,9 @@ EPILOG_DETECT = """examples:
   specframe detect q.ply --point 7 --contour 4 --in meshes/*.ply --jobs 2 --render top.png
   specframe detect q.ply --point 7 --radius 0.3 --in a.obj --descriptor patch_spectrum   # a baseline
 
-descriptors: sgw_region (the default: wavelet band sums, contour perimeters and distance distributions,
-eq. 5.4.9), d2, conformal_factor, sdf, patch_spectrum (specframe plugins --kind descriptor).
+descriptors: sgw_region (the default: wavelet band sums of the HKS, band-limited to the 300 eigenpairs,
+contour perimeters and distance distributions, eq. 5.4.9; the method's own setting: --signal
+mean_curvature --descriptor-param spectrum=full), d2, conformal_factor, sdf, patch_spectrum (specframe plugins --kind descriptor).
 Scores are descriptor distances to the query region: lower is more similar. Vertex ids are 0-based,
 in each file's own order.
 
@@ -57,7 +59,7 @@ def cmd_detect(args):
     result = detect(shape, os.fspath(args.query), args.point, scope, list(args.inputs), descriptor=args.descriptor,
                     descriptor_params=parse_params(args.descriptor_param, "descriptor"), signal=args.signal,
                     sampling=args.sampling, top=args.top, overlap=args.overlap, jobs=args.jobs,
-                    progress=not args.json)
+                    progress=not args.json, refine=args.refine)
     data = result.to_dict()
     q = result.query
     lines = [f"query: {q.mesh} point {q.point}, scope {q.level:.4g} ({q.fraction:.0%} of max distance "
@@ -98,7 +100,9 @@ def _add_scope(p) -> None:
     p.add_argument("--descriptor-param", action="append", metavar="KEY=VALUE",
                    help="a descriptor parameter (repeatable), e.g. metric=chi2")
     p.add_argument("--signal", default=None,
-                   help="the signal sgw_region describes (default mean_curvature; hks, gaussian_curvature, ...)")
+                   help="the signal sgw_region describes (default hks at 8 times; mean_curvature, the method's, "
+                        "gaussian_curvature, ...); the method's own setting: --signal mean_curvature "
+                        "--descriptor-param spectrum=full")
 
 
 @hookimpl
@@ -119,6 +123,9 @@ def specframe_add_commands(subparsers) -> None:
     p.add_argument("--top", type=int, default=DEFAULT_TOP, help=f"detections to return (default {DEFAULT_TOP})")
     p.add_argument("--overlap", type=float, default=DEFAULT_OVERLAP,
                    help=f"reject a region sharing more than this fraction with a better one (default {DEFAULT_OVERLAP})")
+    p.add_argument("--refine", type=int, default=DEFAULT_STEPS, metavar="STEPS",
+                   help=f"move each detection's centre to the best-scoring vertex of its 2-ring, up to STEPS times, "
+                        f"so that detections are not bound to the sampled candidates (default {DEFAULT_STEPS}; 0 = off)")
     p.add_argument("--jobs", type=int, default=1, help="local processes searching meshes in parallel (default 1)")
     p.add_argument("--render", metavar="OUT.png", help="draw the query and the top detections on their meshes")
     p.set_defaults(handler=cmd_detect)

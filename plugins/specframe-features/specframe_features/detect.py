@@ -13,6 +13,9 @@ by their descriptor distance to a query region.
    ``sgw_region`` see the query and every candidate). Candidates are taken in score order; one whose
    region shares more than ``overlap`` (default 50%) of its vertices with a higher-ranked detection on
    the same mesh is rejected; the first ``top`` kept are the detections.
+4. Refinement (``refine`` steps, default 3; 0 keeps the candidates): the first ``2·top`` kept candidates
+   descend to the best-scoring vertex of their neighbourhood (:mod:`~specframe_features.refine`), so a
+   detection's centre is not bound to the sampling; then step 3 again on the refined detections.
 
 Vertex ids are those of each mesh as read (0-based, in the file's order).
 """
@@ -29,6 +32,7 @@ import numpy as np
 from specframe.errors import ParameterError, SpecframeError
 
 from .field import BiharmonicField
+from .refine import DEFAULT_STEPS, Found, check_steps, refine as refine_found
 from .regions import Region, RegionDescriptor, Scope, band_count, region_of, regions
 from .sampling import DEFAULT_SAMPLING, candidate_centres, check_sampling
 
@@ -133,16 +137,21 @@ def mesh_name(item, index: int) -> str:
     return os.fspath(item)
 
 
-def _search_mesh(item, descriptor, sampling: float, reuse: bool = True) -> dict:
-    """Candidates of one mesh (a path, a ``gen:`` spec or a Mesh): ``centres (p,)``, ``rows (p, d)``,
-    ``masks (p, ⌈n/8⌉) uint8``, or ``error``. ``reuse``: rows kept in the cache by an earlier query with
-    the same descriptor settings are read back (see ``RegionDescriptor.describe_with_masks``)."""
+def load_shape(item):
+    """The Shape of a collection item (a path, a ``gen:`` spec or a Mesh)."""
     from specframe.mesh import Mesh
     from specframe.plugin.hooks import load_mesh
     from specframe.spectral.shape import Shape
 
+    return Shape(item if isinstance(item, Mesh) else load_mesh(item))
+
+
+def _search_mesh(item, descriptor, sampling: float, reuse: bool = True) -> dict:
+    """Candidates of one mesh (a path, a ``gen:`` spec or a Mesh): ``centres (p,)``, ``rows (p, d)``,
+    ``masks (p, ⌈n/8⌉) uint8``, or ``error``. ``reuse``: rows kept in the cache by an earlier query with
+    the same descriptor settings are read back (see ``RegionDescriptor.describe_with_masks``)."""
     try:
-        shape = Shape(item if isinstance(item, Mesh) else load_mesh(item))
+        shape = load_shape(item)
         field = descriptor.field(shape) if hasattr(descriptor, "field") else BiharmonicField.of(shape)
         centres = candidate_centres(field, sampling)
         if isinstance(descriptor, RegionDescriptor):          # one pass over the distances for both
@@ -189,6 +198,31 @@ def _offset(mesh_of: np.ndarray, m: int) -> int:
     return int(np.searchsorted(mesh_of, m))
 
 
+def refined_ranking(scores: np.ndarray, mesh_of: np.ndarray, centres: np.ndarray, masks: list[np.ndarray],
+                    descriptor, query_row: np.ndarray, rows: np.ndarray, load, *, top: int,
+                    overlap: float = DEFAULT_OVERLAP, steps: int = DEFAULT_STEPS) -> list[Found]:
+    """The detections (best first, at most ``top``) of steps 3–4 of the module doc; ``Found.mesh`` is the
+    index into ``masks`` (``load(index) -> Shape`` for refinement)."""
+    kept = rank(scores, mesh_of, masks, top=2 * top if steps else top, overlap=overlap)
+    found = [Found(int(mesh_of[i]), int(centres[i]), float(scores[i]),
+                   masks[int(mesh_of[i])][i - _offset(mesh_of, int(mesh_of[i]))]) for i in kept]
+    if not steps or not found:
+        return found[:top]
+    found = refine_found(found, descriptor, descriptor.scorer(query_row, rows), load, steps=steps)
+    out: list[Found] = []
+    by_mesh: dict[int, list[np.ndarray]] = {}
+    taken: set[tuple[int, int]] = set()
+    for f in sorted(found, key=lambda f: f.score):
+        if (f.mesh, f.centre) in taken or _overlaps(f.mask, by_mesh.get(f.mesh, []), overlap):
+            continue
+        out.append(f)
+        taken.add((f.mesh, f.centre))
+        by_mesh.setdefault(f.mesh, []).append(f.mask)
+        if len(out) >= top:
+            break
+    return out
+
+
 def check_top(top) -> int:
     if isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 1:
         raise ParameterError(f"--top must be a positive number of detections, got {top!r}")
@@ -198,7 +232,7 @@ def check_top(top) -> int:
 def detect(query_shape, query_name: str, point, scope: Scope, collection: list[str], *,
            descriptor=DEFAULT_DESCRIPTOR, descriptor_params: dict | None = None, signal=None,
            sampling: float = DEFAULT_SAMPLING, top: int = DEFAULT_TOP, overlap: float = DEFAULT_OVERLAP,
-           jobs: int = 1, progress: bool = False) -> DetectionResult:
+           jobs: int = 1, progress: bool = False, refine: int = DEFAULT_STEPS) -> DetectionResult:
     """Detect the regions of ``collection`` (mesh paths, ``gen:`` specs or Mesh objects) most similar to
     the query region (``point``, ``scope``) on ``query_shape``; see the module doc."""
     from specframe._util.pool import map_local
@@ -208,6 +242,7 @@ def detect(query_shape, query_name: str, point, scope: Scope, collection: list[s
         raise ParameterError("the collection is empty: give the meshes to search with --in MESH [MESH ...]")
     rate = check_sampling(sampling)
     top = check_top(top)
+    steps = check_steps(refine)
     start = time.perf_counter()
     # the query's eigenbasis and row under the BLAS policy the collection's meshes run under (map_local):
     # on busy shared cores extra BLAS threads made the query's eigenbasis several times slower, erratically
@@ -225,22 +260,22 @@ def detect(query_shape, query_name: str, point, scope: Scope, collection: list[s
     t_search = time.perf_counter() - start - t_query
     names = [mesh_name(item, i) for i, item in enumerate(items)]
     failures = [(name, r["error"]) for name, r in zip(names, found) if "error" in r]
-    good = [(name, r) for name, r in zip(names, found) if "error" not in r and len(r["centres"])]
+    good = [(name, r, item) for name, r, item in zip(names, found, items) if "error" not in r and len(r["centres"])]
     if not good and failures:
         raise SpecframeError("no mesh of the collection could be searched: "
                              + "; ".join(f"{m}: {e}" for m, e in failures))
     result = DetectionResult(query, [], failures)
     if good:
-        rows = np.vstack([r["rows"] for _, r in good])
-        mesh_of = np.concatenate([np.full(len(r["centres"]), i) for i, (_, r) in enumerate(good)])
+        rows = np.vstack([r["rows"] for _, r, _ in good])
+        mesh_of = np.concatenate([np.full(len(r["centres"]), i) for i, (_, r, _) in enumerate(good)])
         scores = np.asarray(desc.distance(query_row, rows), dtype=np.float64)[0]
-        kept = rank(scores, mesh_of, [r["masks"] for _, r in good], top=top, overlap=overlap)
-        centres = np.concatenate([r["centres"] for _, r in good])
-        for place, i in enumerate(kept, 1):
-            m = int(mesh_of[i])
-            mask = good[m][1]["masks"][i - _offset(mesh_of, m)]
-            verts = np.flatnonzero(np.unpackbits(mask))
-            result.detections.append(Detection(place, good[m][0], int(centres[i]), float(scores[i]), verts))
+        centres = np.concatenate([r["centres"] for _, r, _ in good])
+        with limited_blas():
+            kept = refined_ranking(scores, mesh_of, centres, [r["masks"] for _, r, _ in good], desc, query_row,
+                                   rows, lambda m: load_shape(good[m][2]), top=top, overlap=overlap, steps=steps)
+        for place, f in enumerate(kept, 1):
+            verts = np.flatnonzero(np.unpackbits(f.mask))
+            result.detections.append(Detection(place, good[f.mesh][0], f.centre, f.score, verts))
         result.n_candidates = int(rows.shape[0])
     result.seconds = time.perf_counter() - start
     result.timings = {"query": t_query, "search": t_search, "rank": result.seconds - t_query - t_search}

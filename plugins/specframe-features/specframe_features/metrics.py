@@ -25,17 +25,26 @@ def chi2_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def covariance_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def covariance_precision(rows: np.ndarray) -> np.ndarray | None:
+    """``(d, d)``: the pseudo-inverse of the Ledoit–Wolf shrunk covariance of ``rows (p, d)`` (None: p < 2)."""
     from sklearn.covariance import LedoitWolf
 
-    rows = np.vstack([a, b])
     if rows.shape[0] < 2:
-        return cdist(a, b)
+        return None
     cov = LedoitWolf().fit(rows).covariance_
     scale = float(np.trace(cov)) / cov.shape[0] or 1.0
-    precision = np.linalg.pinv(cov + 1e-9 * scale * np.eye(cov.shape[0]), hermitian=True)
-    out = cdist(a, b, "mahalanobis", VI=precision)
-    return np.nan_to_num(out, nan=0.0)
+    return np.linalg.pinv(cov + 1e-9 * scale * np.eye(cov.shape[0]), hermitian=True)
+
+
+def mahalanobis(a: np.ndarray, b: np.ndarray, precision: np.ndarray | None) -> np.ndarray:
+    """``(p, q)`` Mahalanobis distances under ``precision`` (Euclidean when None)."""
+    if precision is None:
+        return cdist(a, b)
+    return np.nan_to_num(cdist(a, b, "mahalanobis", VI=precision), nan=0.0)
+
+
+def covariance_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return mahalanobis(a, b, covariance_precision(np.vstack([a, b])))
 
 
 def distance(metric: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -163,6 +163,13 @@ class RegionDescriptor(Descriptor):
         self.n_eigenvectors = n_eigenvectors
         self.laplacian = laplacian
 
+    def scorer(self, query_row: np.ndarray, rows: np.ndarray):
+        """A function of new rows ``(q, d)`` giving their scores ``(q,)`` against ``query_row``, comparable
+        with ``distance(query_row, rows)`` (a descriptor whose distance depends on the rows compared
+        freezes that dependence on ``rows``; the default's distance does not depend on them)."""
+        q = np.atleast_2d(np.asarray(query_row, dtype=np.float64))
+        return lambda new: np.asarray(self.distance(q, new), dtype=np.float64)[0]
+
     def field(self, shape) -> BiharmonicField:
         """The biharmonic field this descriptor's regions live in (built once per shape)."""
         return BiharmonicField.of(shape, self.n_eigenvectors, self.laplacian)

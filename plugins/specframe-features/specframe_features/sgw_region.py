@@ -29,12 +29,15 @@ from specframe.plugin.tags import Tags
 
 from . import contours as ct
 from .field import BiharmonicField
-from .metrics import METRICS, distance
+from .metrics import METRICS, covariance_precision, distance, mahalanobis
 from .neighbourhoods import LocalBlock, Neighbourhoods
 from .regions import DEFAULTS, RegionDescriptor
-from .wavelets import wavelet_magnitudes
+from .wavelets import SPECTRA, wavelet_magnitudes
 
 WEIGHTINGS = ("area", "count")
+#: Parameters of a signal named without ``signal_params``: HKS at 8 log-spaced times (the region rows
+#: hold ``J`` band sums per channel; its default 100 times would make them 100·J long).
+SIGNAL_DEFAULTS: dict[str, dict] = {"hks": {"n_times": 8}}
 
 
 @dataclass(frozen=True)
@@ -49,12 +52,20 @@ class SGWRegion(RegionDescriptor):
 
     Parameters
     ----------
-    signal : str or Signal, default "mean_curvature"
-        Any registered signal (``hks``, ``gaussian_curvature``, ...), computed on the unit-box shape.
+    signal : str or Signal, default "hks"
+        Any registered signal (``mean_curvature``, the method's default, ``gaussian_curvature``, ...),
+        computed on the unit-box shape. Each channel of the signal gives ``J`` wavelet rows.
+    signal_params : dict, optional
+        Parameters of a signal given by name; default :data:`SIGNAL_DEFAULTS` (``hks``: 8 times,
+        log-spaced over its range, so 8·J wavelet rows rather than its 100 times' 100·J).
     n_scales : int, default 5
         ``J``, the wavelet scales.
     lower, upper : float, default 2, 40
-        Scales from ``upper/λmax`` to ``lower/λmax``.
+        Scales from ``upper/λ*`` to ``lower/λ*``.
+    spectrum : {"eigenbasis", "full"}, default "eigenbasis"
+        ``"full"``: the method's wavelets over the whole spectrum, ``λ* = λmax``; ``"eigenbasis"``:
+        band-limited to the region field's ``n_eigenvectors`` eigenpairs, ``λ* = λ_m`` (the same surface
+        gives the same rows at any resolution; see :mod:`specframe_features.wavelets`).
     radius : float in (0, 1), default 0.25
         The region's scope as a fraction of the centre's largest biharmonic distance.
     n_bands : int, default 8
@@ -74,11 +85,11 @@ class SGWRegion(RegionDescriptor):
     def __specframe_tags__(self) -> Tags:
         return replace(super().__specframe_tags__(), isometry_invariant=True)
 
-    def __init__(self, signal="mean_curvature", n_scales: int = 5, lower: float = 2.0, upper: float = 40.0,
+    def __init__(self, signal="hks", n_scales: int = 5, lower: float = 2.0, upper: float = 40.0,
                  radius: float = DEFAULTS["radius"], n_bands: int = 8, bins: int = 10, trim: float = 0.05,
                  omega_s: float | None = None, omega_p: float | None = None, metric: str = "l1",
                  weighting: str = "area", n_eigenvectors: int = DEFAULTS["n_eigenvectors"],
-                 laplacian="cotangent"):
+                 laplacian="cotangent", spectrum: str = "eigenbasis", signal_params: dict | None = None):
         self._set_region(radius, n_eigenvectors, laplacian)
         check_int("n_scales", n_scales, low=1, high=32, owner=self.name)
         check_float("lower", lower, low=0.0, low_open=True, owner=self.name)
@@ -90,6 +101,13 @@ class SGWRegion(RegionDescriptor):
         check_float("omega_p", omega_p, low=0.0, allow_none=True, owner=self.name)
         check_choice("metric", metric, METRICS, owner=self.name)
         check_choice("weighting", weighting, WEIGHTINGS, owner=self.name)
+        check_choice("spectrum", spectrum, SPECTRA, owner=self.name)
+        if signal_params is not None and not isinstance(signal_params, dict):
+            from specframe.errors import ParameterError
+
+            raise ParameterError(f"sgw_region: signal_params must be a dict of the signal's parameters, got "
+                                 f"{type(signal_params).__name__}")
+        self.spectrum, self.signal_params = spectrum, signal_params
         self.signal, self.n_scales, self.lower, self.upper = signal, n_scales, lower, upper
         self.n_bands, self.bins, self.trim = n_bands, bins, trim
         self.omega_s, self.omega_p, self.metric, self.weighting = omega_s, omega_p, metric, weighting
@@ -98,10 +116,17 @@ class SGWRegion(RegionDescriptor):
 
     def _prepare(self, field: BiharmonicField) -> _Prepared:
         shape = field.shape
-        mags = wavelet_magnitudes(shape, self.signal, None, self.n_scales, self.lower, self.upper, self.laplacian)
+        mags = wavelet_magnitudes(shape, self.signal, self._signal_params(), self.n_scales, self.lower, self.upper, self.laplacian,
+                                  self.spectrum, self.n_eigenvectors)
         if self.weighting == "area":
             mags = mags * shape.laplacian(self.laplacian).mass[None, :]
         return _Prepared(mags, shape.vertices[shape.faces], ct.edge_multiplicity(shape.faces))
+
+    def _signal_params(self) -> dict | None:
+        """The parameters the named signal is created with (none for a ready Signal object)."""
+        if not isinstance(self.signal, str):
+            return self.signal_params
+        return self.signal_params if self.signal_params is not None else SIGNAL_DEFAULTS.get(self.signal)
 
     def _dimension(self, field: BiharmonicField, prepared: _Prepared) -> int:
         return self.n_bands * (prepared.magnitudes.shape[0] + 1 + self.bins)
@@ -139,10 +164,11 @@ class SGWRegion(RegionDescriptor):
         L = self.n_bands
         d = rows.shape[1]
         n_sgw = d - L * (1 + self.bins)
-        if n_sgw < L or n_sgw % L:
+        if n_sgw < L or n_sgw % (L * self.n_scales):
             from specframe.errors import ParameterError
 
-            raise ParameterError(f"sgw_region rows of length {d} do not fit n_bands={L}, bins={self.bins}; "
+            raise ParameterError(f"sgw_region rows of length {d} do not fit n_bands={L}, n_scales={self.n_scales}, "
+                                 f"bins={self.bins}; "
                                  "compare rows made by the same descriptor settings")
         return slice(0, n_sgw), slice(n_sgw, n_sgw + L), slice(n_sgw + L, d)
 
@@ -168,3 +194,14 @@ class SGWRegion(RegionDescriptor):
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         w = self.weights(a, b)
         return distance(self.metric, self.weighted(a, w), self.weighted(b, w))
+
+    def scorer(self, query_row: np.ndarray, rows: np.ndarray):
+        """Scores of new rows against ``query_row`` with the weights (and, for ``covariance``, the
+        covariance) of ``query_row`` and ``rows`` frozen: comparable with ``distance(query_row, rows)``."""
+        q = np.atleast_2d(np.asarray(query_row, dtype=np.float64))
+        w = self.weights(q, rows)
+        wq = self.weighted(q, w)
+        if self.metric == "covariance":
+            precision = covariance_precision(np.vstack([wq, self.weighted(rows, w)]))
+            return lambda new: mahalanobis(wq, self.weighted(new, w), precision)[0]
+        return lambda new: distance(self.metric, wq, self.weighted(new, w))[0]

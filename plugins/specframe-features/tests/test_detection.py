@@ -31,12 +31,13 @@ def bumpy():
     return from_spec("gen:bumpy_sphere:subdivisions=3")
 
 
-def test_sgw_region_is_invariant_to_rigid_motion_and_scale(bumpy):
-    d = SGWRegion(n_eigenvectors=80, n_bands=5)
+@pytest.mark.parametrize("params, channels", [({}, 8), ({"signal": "mean_curvature", "spectrum": "full"}, 1)])
+def test_sgw_region_is_invariant_to_rigid_motion_and_scale(bumpy, params, channels):
+    d = SGWRegion(n_eigenvectors=80, n_bands=5, **params)
     centres = np.array([0, 40, 333])
     a = d.describe(Shape(bumpy), centres)
     moved = d.describe(Shape(Mesh(2.5 * rigidly_moved(bumpy, seed=2).vertices, bumpy.faces)), centres)
-    assert a.shape == (3, 5 * (5 + 1 + 10))
+    assert a.shape == (3, 5 * (5 * channels + 1 + 10))       # J band sums per channel, perimeters, distances
     np.testing.assert_allclose(moved, a, rtol=1e-5, atol=1e-7 * np.abs(a).max())
 
 
@@ -56,7 +57,7 @@ def test_sgw_region_parts_weights_and_metrics(bumpy):
     fixed = SGWRegion(omega_s=2.0, omega_p=0.0).weights(rows)
     assert fixed == (2.0, 0.0)
     with pytest.raises(ParameterError, match="n_bands"):
-        SGWRegion(n_bands=3).distance(rows, rows)
+        SGWRegion(n_bands=7).distance(rows, rows)
 
 
 def test_detection_finds_every_copy_of_a_repeated_feature_first():
@@ -102,11 +103,18 @@ def test_bad_queries_get_clear_errors(bumpy):
 
 
 def test_sgw_region_on_other_signals(bumpy):
-    rows = SGWRegion(signal="hks", n_eigenvectors=60, n_scales=3, n_bands=2).describe(Shape(bumpy), np.array([1, 2]))
     from specframe.plugin.registry import create
 
-    n_times = create("signal", "hks").compute(Shape(bumpy)).shape[1]
-    assert rows.shape == (2, 2 * (3 * n_times + 1 + 10))
+    for params, n_times in (({}, 8), ({"signal_params": {"n_times": 3}}, 3)):
+        rows = SGWRegion(signal="hks", n_eigenvectors=60, n_scales=3, n_bands=2, **params).describe(
+            Shape(bumpy), np.array([1, 2]))
+        assert create("signal", "hks", n_times=n_times).compute(Shape(bumpy)).shape[1] == n_times
+        assert rows.shape == (2, 2 * (3 * n_times + 1 + 10))
+    rows = SGWRegion(signal="gaussian_curvature", n_eigenvectors=60, n_scales=3, n_bands=2).describe(
+        Shape(bumpy), np.array([1, 2]))
+    assert rows.shape == (2, 2 * (3 + 1 + 10))
+    with pytest.raises(ParameterError, match="signal_params"):
+        SGWRegion(signal_params=[("n_times", 3)])
 
 
 def test_second_query_reads_the_cache(bumpy, tmp_path, monkeypatch):
@@ -184,7 +192,7 @@ def test_describe_command(tmp_path):
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
     assert data["descriptor"] == "sgw_region" and data["scope"]["contour"] == 2
-    assert len(data["values"]) == data["scope"]["n_bands"] * (5 + 1 + 10)
+    assert len(data["values"]) == data["scope"]["n_bands"] * (5 * 8 + 1 + 10)     # HKS: 8 channels
     r = _cli("describe", "gen:bumpy_sphere:subdivisions=3", "--point", "5", "--contour", "999")
     assert r.returncode != 0 and "past the field" in r.stderr and "Traceback" not in r.stderr
     r = _cli("describe", "gen:bumpy_sphere:subdivisions=3", "--point", "5")
@@ -204,3 +212,31 @@ def test_detection_task_with_a_ground_truth_file(tmp_path):
     with pytest.raises(ParameterError, match="header"):
         (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
         DetectionTask(ground_truth=str(tmp_path / "bad.csv")).run(mesh)
+
+
+def test_refinement_reaches_the_query_vertex_on_a_rigid_copy(bumpy):
+    """A query at a vertex that is not a candidate: the sampled detection on a moved copy lies off it, the
+    refined one is the counterpart itself (the copy's row there equals the query's)."""
+    from specframe_features.field import BiharmonicField
+    from specframe_features.sampling import candidate_centres
+
+    shape = Shape(bumpy)
+    candidates = set(candidate_centres(BiharmonicField.of(shape), 0.2).tolist())
+    point = next(v for v in range(bumpy.n_vertices) if v not in candidates)
+    moved = Mesh(1.7 * rigidly_moved(bumpy, seed=4).vertices, bumpy.faces)
+    coarse = detect(shape, "b", point, Scope(radius=0.2), [moved], top=3, refine=0)
+    fine = detect(shape, "b", point, Scope(radius=0.2), [moved], top=3)
+    assert coarse.detections[0].centre != point and coarse.detections[0].centre in candidates
+    assert fine.detections[0].centre == point and fine.detections[0].score < 1e-6
+    assert fine.detections[0].score <= coarse.detections[0].score
+    assert [d.rank for d in fine.detections] == [1, 2, 3]
+    with pytest.raises(ParameterError, match="--refine"):
+        detect(shape, "b", point, Scope(radius=0.2), [moved], refine=-1)
+
+
+@pytest.mark.parametrize("metric", ["l1", "l2", "chi2", "covariance"])
+def test_frozen_scorer_gives_the_ranking_scores(bumpy, metric):
+    d = SGWRegion(n_eigenvectors=60, metric=metric)
+    rows = d.describe(Shape(bumpy), np.arange(0, 600, 40))
+    query = rows[3]
+    np.testing.assert_allclose(d.scorer(query, rows)(rows), d.distance(query, rows)[0], rtol=1e-9, atol=1e-12)

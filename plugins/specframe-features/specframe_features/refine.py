@@ -1,0 +1,99 @@
+"""Refining detections below the sampling spacing: a local descent of each detection's centre.
+
+The candidates are a ``sampling`` share of the vertices (farthest-point samples), so a detected region's
+centre can be up to about one sampling spacing from where the query's counterpart lies (at 20 %, up to
+about 4.5 % of √area). Refinement moves each of the best detections to the vertex of its neighbourhood
+whose region scores best, and repeats from there:
+
+1. the centre's ``ring``-ring (graph neighbours, default 2: at 20 % sampling every vertex has a candidate
+   within about two edges) not evaluated before;
+2. their regions' rows (the same descriptor, the same scope fraction) and scores (:class:`Scorer`, frozen
+   on the query and the candidates the ranking scored, so that refined and coarse scores compare);
+3. move to the best of them if it scores lower than the current centre; at most ``steps`` moves.
+
+Only :class:`~specframe_features.regions.RegionDescriptor` detections are refined (a third party's
+descriptor without regions keeps its candidates). Each mesh with detections is loaded once more (its
+eigenbasis and embedding come back from the core's HDF5 cache).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from specframe.errors import ParameterError
+
+DEFAULT_STEPS = 3
+DEFAULT_RING = 2
+
+
+def check_steps(steps) -> int:
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 0 <= steps <= 100:
+        raise ParameterError(f"--refine must be a number of descent steps in [0, 100] (0: off), got {steps!r}")
+    return int(steps)
+
+
+@dataclass
+class Found:
+    """One detection while it is refined: its ``mesh`` (a key of the caller's, hashable), its ``centre``
+    vertex, ``score`` and region ``mask`` (packed bits over the mesh's vertices)."""
+
+    mesh: object
+    centre: int
+    score: float
+    mask: np.ndarray
+
+
+def _rings(faces: np.ndarray, n: int, ring: int):
+    from specframe.mesh.topology import adjacency
+
+    A = adjacency(faces, n)
+    reach = A.copy()
+    for _ in range(ring - 1):
+        reach = reach + reach @ A
+    return reach.tocsr()
+
+
+def refine_mesh(shape, descriptor, found: list[Found], scorer, *, steps: int = DEFAULT_STEPS,
+                ring: int = DEFAULT_RING) -> list[Found]:
+    """``found`` (detections on ``shape``) with each centre moved by the descent of the module doc."""
+    if steps <= 0 or not found:
+        return found
+    reach = _rings(shape.mesh.faces, shape.n_vertices, ring)
+    out = []
+    for f in found:
+        current = f
+        seen = {f.centre}
+        for _ in range(steps):
+            near = reach.indices[reach.indptr[current.centre]:reach.indptr[current.centre + 1]]
+            near = np.array([v for v in near if v not in seen], dtype=np.int64)
+            if near.size == 0:
+                break
+            seen.update(int(v) for v in near)
+            rows, masks = descriptor.describe_with_masks(shape, near)
+            scores = scorer(np.asarray(rows, dtype=np.float64))
+            j = int(np.argmin(scores))
+            if not scores[j] < current.score:
+                break
+            current = Found(f.mesh, int(near[j]), float(scores[j]), masks[j])
+        out.append(current)
+    return out
+
+
+def refine(found: list[Found], descriptor, scorer, load, *, steps: int = DEFAULT_STEPS,
+           ring: int = DEFAULT_RING) -> list[Found]:
+    """Every detection of ``found`` refined on its mesh (``load(found.mesh) -> Shape``), in their order."""
+    from .regions import RegionDescriptor
+
+    if steps <= 0 or not isinstance(descriptor, RegionDescriptor):
+        return found
+    by_mesh: dict = {}
+    for i, f in enumerate(found):
+        by_mesh.setdefault(f.mesh, []).append(i)
+    out: list[Found | None] = [None] * len(found)
+    for k, idx in by_mesh.items():
+        moved = refine_mesh(load(k), descriptor, [found[i] for i in idx], scorer, steps=steps, ring=ring)
+        for i, f in zip(idx, moved):
+            out[i] = f
+    return out  # type: ignore[return-value]

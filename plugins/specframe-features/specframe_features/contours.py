@@ -10,6 +10,7 @@ value are considered as a whole").
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 
 def crossing_faces(values_at_corners: np.ndarray, level: float) -> np.ndarray:
@@ -354,5 +355,10 @@ def band_sums(distances: np.ndarray, scopes: np.ndarray, n_bands: int, weights: 
     with np.errstate(invalid="ignore", divide="ignore"):
         band = np.where(sb > 0, np.ceil(np.take(distances.reshape(-1), where) / sb) - 1, 0)
     group = bi * L + np.clip(band, 0, L - 1).astype(np.int64)
-    sums = np.stack([np.bincount(group, weights=np.take(row, vi), minlength=B * L) for row in weights])   # (R, B·L)
-    return sums.reshape(weights.shape[0], B, L).transpose(1, 0, 2)
+    R = weights.shape[0]
+    if R == 1:
+        sums = np.bincount(group, weights=np.take(weights[0], vi), minlength=B * L)[:, None]
+    else:       # one sparse (B·L, u) membership product for every row of weights: R passes of bincount cost R gathers
+        member = sp.csr_matrix((np.ones(group.size), (group, vi)), shape=(B * L, u))
+        sums = member @ np.ascontiguousarray(weights.T)                                          # (B·L, R)
+    return np.asarray(sums).reshape(B, L, R).transpose(0, 2, 1)

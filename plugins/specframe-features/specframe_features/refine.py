@@ -57,28 +57,37 @@ def _rings(faces: np.ndarray, n: int, ring: int):
 
 def refine_mesh(shape, descriptor, found: list[Found], scorer, *, steps: int = DEFAULT_STEPS,
                 ring: int = DEFAULT_RING) -> list[Found]:
-    """``found`` (detections on ``shape``) with each centre moved by the descent of the module doc."""
+    """``found`` (detections on ``shape``) with each centre moved by the descent of the module doc; every
+    step describes the new neighbours of all still-moving detections in one call."""
     if steps <= 0 or not found:
         return found
     reach = _rings(shape.mesh.faces, shape.n_vertices, ring)
-    out = []
-    for f in found:
-        current = f
-        seen = {f.centre}
-        for _ in range(steps):
-            near = reach.indices[reach.indptr[current.centre]:reach.indptr[current.centre + 1]]
-            near = np.array([v for v in near if v not in seen], dtype=np.int64)
-            if near.size == 0:
-                break
-            seen.update(int(v) for v in near)
-            rows, masks = descriptor.describe_with_masks(shape, near)
-            scores = scorer(np.asarray(rows, dtype=np.float64))
-            j = int(np.argmin(scores))
-            if not scores[j] < current.score:
-                break
-            current = Found(f.mesh, int(near[j]), float(scores[j]), masks[j])
-        out.append(current)
-    return out
+    current = list(found)
+    seen = [{f.centre} for f in found]
+    moving = list(range(len(found)))
+    for _ in range(steps):
+        asks = []
+        for i in moving:
+            c = current[i].centre
+            near = [int(v) for v in reach.indices[reach.indptr[c]:reach.indptr[c + 1]] if v not in seen[i]]
+            seen[i].update(near)
+            asks.append((i, np.array(near, dtype=np.int64)))
+        asks = [(i, near) for i, near in asks if near.size]
+        if not asks:
+            break
+        rows, masks = descriptor.describe_with_masks(shape, np.concatenate([near for _, near in asks]))
+        scores = scorer(np.asarray(rows, dtype=np.float64))
+        moving, at = [], 0
+        for i, near in asks:
+            part = scores[at:at + near.size]
+            j = int(np.argmin(part))
+            if part[j] < current[i].score:
+                current[i] = Found(current[i].mesh, int(near[j]), float(part[j]), masks[at + j])
+                moving.append(i)
+            at += near.size
+        if not moving:
+            break
+    return current
 
 
 def refine(found: list[Found], descriptor, scorer, load, *, steps: int = DEFAULT_STEPS,

@@ -42,7 +42,7 @@ SIGNAL_DEFAULTS: dict[str, dict] = {"hks": {"n_times": 8}}
 
 @dataclass(frozen=True)
 class _Prepared:
-    magnitudes: np.ndarray      # (R, n): w_i |W_f(t, i)|
+    by_vertex: np.ndarray       # (n, R): w_i |W_f(t, i)|, vertex-major (a block's columns are its rows)
     corners: np.ndarray         # (f, 3, 3)
     edge_weights: np.ndarray    # (f, 3): contours.edge_multiplicity of the faces
 
@@ -120,7 +120,7 @@ class SGWRegion(RegionDescriptor):
                                   self.spectrum, self.n_eigenvectors)
         if self.weighting == "area":
             mags = mags * shape.laplacian(self.laplacian).mass[None, :]
-        return _Prepared(mags, shape.vertices[shape.faces], ct.edge_multiplicity(shape.faces))
+        return _Prepared(np.ascontiguousarray(mags.T), shape.vertices[shape.faces], ct.edge_multiplicity(shape.faces))
 
     def _signal_params(self) -> dict | None:
         """The parameters the named signal is created with (none for a ready Signal object)."""
@@ -129,7 +129,7 @@ class SGWRegion(RegionDescriptor):
         return self.signal_params if self.signal_params is not None else SIGNAL_DEFAULTS.get(self.signal)
 
     def _dimension(self, field: BiharmonicField, prepared: _Prepared) -> int:
-        return self.n_bands * (prepared.magnitudes.shape[0] + 1 + self.bins)
+        return self.n_bands * (prepared.by_vertex.shape[1] + 1 + self.bins)
 
     #: Regions per vectorized block of nearby centres (their distances: ``block_rows ×`` the block's vertex
     #: union; larger blocks have larger unions, smaller ones more per-block overhead).
@@ -138,12 +138,12 @@ class SGWRegion(RegionDescriptor):
 
     def _describe_block(self, field: BiharmonicField, prepared: _Prepared, centres: np.ndarray,
                         distances: np.ndarray, scopes: np.ndarray) -> np.ndarray:
-        return self._rows(prepared.magnitudes, prepared.corners, field.shape.faces, prepared.edge_weights,
+        return self._rows(prepared.by_vertex.T, prepared.corners, field.shape.faces, prepared.edge_weights,
                           distances, scopes)
 
     def _describe_local(self, field: BiharmonicField, prepared: _Prepared, block: LocalBlock) -> np.ndarray:
         ids, faces = Neighbourhoods.of(field).local_faces(block.columns)
-        return self._rows(prepared.magnitudes[:, block.columns], prepared.corners[ids], faces,
+        return self._rows(prepared.by_vertex[block.columns].T, prepared.corners[ids], faces,
                           prepared.edge_weights[ids], block.distances, block.scopes)
 
     def _rows(self, magnitudes: np.ndarray, corners: np.ndarray, faces: np.ndarray, edge_weights: np.ndarray,

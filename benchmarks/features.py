@@ -6,7 +6,7 @@
 
 1. **Table 5.1 of the method** (time to describe one model): per mesh, in a fresh process each, the
    eigenbasis and spectral embedding (``BiharmonicField.of``: 300 eigenpairs of the cotangent
-   Laplacian), ``W_f`` (``wavelet_magnitudes``: the SGW coefficients of the mean curvature, 5 scales),
+   Laplacian), ``W_f`` (``wavelet_magnitudes``: the SGW coefficients of the default signal, 5 scales),
    the candidate centres at 20 % sampling (``candidate_centres``) and the ``sgw_region`` rows of all
    candidates (``SGWRegion(radius=0.2).describe``). Once with an empty ``SPECFRAME_CACHE`` (from
    scratch), then twice more on the same cache (cached: the eigenbasis, embedding, ``W_f`` and the
@@ -36,7 +36,8 @@
    about 10 s per 1,000 vertices); ``docs/figures/features-noise.png``.
 
 Every descriptor (``sgw_region`` and the baselines ``d2``, ``conformal_factor``, ``sdf``,
-``patch_spectrum``; ``--descriptors ... sgw_region+hks`` adds sgw_region with the HKS signal) searches
+``patch_spectrum``; ``sgw_region+mean_curvature+full`` is the method's own setting, and ``--descriptors``
+takes any ``sgw_region+TOKEN+...`` variant: ``full`` the whole spectrum, another token a signal) searches
 the same candidates. A candidate's row depends only on the mesh and the descriptor's settings (the
 query's fraction, and for ``sgw_region`` its ``n_bands``), so the rows of each mesh are computed once
 per setting with ``detect``'s own per-mesh step and ranked with its own ``rank``; one query per
@@ -74,9 +75,11 @@ SECTION = "## Feature detection"
 FIG = ROOT / "docs" / "figures"
 FIG_REL = "figures"
 RESULTS = FIG / "features-results.json"
-DESCRIPTORS = ("sgw_region", "sgw_region+hks", "d2", "conformal_factor", "sdf", "patch_spectrum")
-#: The registered descriptors (``sgw_region+hks`` is sgw_region with the HKS signal, the method's choice
-#: for noisy models, section 5.5.2).
+DESCRIPTORS = ("sgw_region", "sgw_region+mean_curvature+full", "sgw_region+mean_curvature", "sgw_region+full",
+               "sgw_region+gaussian_curvature", "d2", "conformal_factor", "sdf", "patch_spectrum")
+#: The registered descriptors and sgw_region's variants (:func:`variant_params`): the default is HKS, band-limited;
+#: ``sgw_region+mean_curvature+full`` the method's setting (mean curvature, the whole spectrum).
+OPTIONAL = ("sgw_region+mean_curvature", "sgw_region+full", "sgw_region+gaussian_curvature")
 PLAIN = ("sgw_region", "d2", "conformal_factor", "sdf", "patch_spectrum")
 BASELINES = PLAIN[1:]
 HKS_TIMES = 8
@@ -177,7 +180,8 @@ def timing_child(path: str) -> None:
         out["eigen"] = time.perf_counter() - t
         desc = SGWRegion(radius=RADIUS)
         t = time.perf_counter()
-        wavelet_magnitudes(field.shape, desc.signal, None, desc.n_scales, desc.lower, desc.upper, desc.laplacian)
+        wavelet_magnitudes(field.shape, desc.signal, desc.signal_parameters(), desc.n_scales, desc.lower, desc.upper, desc.laplacian,
+                           desc.spectrum, desc.n_eigenvectors)
         out["wf"] = time.perf_counter() - t
         t = time.perf_counter()
         centres = candidate_centres(field, SAMPLING)
@@ -408,14 +412,25 @@ def make_queries(base: str, shape, points) -> list[Query]:
     return [Query(base, label, v, shape, make_query(shape, base, v, Scope(radius=RADIUS))) for label, v in points]
 
 
+def variant_params(name: str) -> dict:
+    """sgw_region's settings of a variant ``sgw_region+A+B``: ``full`` the method's spectrum, any other token
+    a registered signal (``hks`` with ``HKS_TIMES`` times)."""
+    from specframe.plugin.registry import create
+
+    params: dict = {}
+    for token in name.split("+")[1:]:
+        if token == "full":
+            params["spectrum"] = "full"
+        else:
+            params["signal"] = create("signal", "hks", n_times=HKS_TIMES) if token == "hks" else token
+    return params
+
+
 def descriptor_for(name: str, q):
     from specframe_features.detect import make_descriptor
 
-    if name == "sgw_region+hks":
-        from specframe.plugin.registry import create
-
-        signal = create("signal", "hks", n_times=HKS_TIMES)
-        return make_descriptor("sgw_region", {"signal": signal}, fraction=q.fraction, n_bands=q.n_bands)
+    if name.startswith("sgw_region+"):
+        return make_descriptor("sgw_region", variant_params(name), fraction=q.fraction, n_bands=q.n_bands)
     return make_descriptor(name, None, fraction=q.fraction, n_bands=q.n_bands)
 
 
@@ -438,8 +453,8 @@ def _timed_search(path: str, desc, rate: float):
 class Rows:
     """The candidates of every mesh, per descriptor setting: ``centres``, ``rows``, region ``masks``."""
 
-    def __init__(self, jobs: int, t0: float):
-        self.jobs, self.t0 = jobs, t0
+    def __init__(self, jobs: int, t0: float, refine: int):
+        self.jobs, self.t0, self.refine = jobs, t0, refine
         self.data: dict = {}              # (digest, key) -> result dict
         self.seconds: dict = {}           # (digest, key) -> seconds
         self.digest: dict[str, str] = {}  # path -> mesh digest
@@ -493,7 +508,7 @@ class Rows:
 
     def search(self, query: Query, name: str, collection: list[str], top: int):
         """``detect``'s ranking of ``collection`` for ``query`` with descriptor ``name`` (rows from here)."""
-        from specframe_features.detect import Detection, _offset, rank
+        from specframe_features.detect import Detection, _offset, load_shape, refined_ranking
 
         desc = descriptor_for(name, query.q)
         key = descriptor_key(desc)
@@ -517,13 +532,11 @@ class Rows:
         rows = np.vstack([r["rows"] for _, r, _ in good])
         mesh_of = np.concatenate([np.full(len(r["centres"]), i) for i, (_, r, _) in enumerate(good)])
         scores = np.asarray(desc.distance(qrow, rows), dtype=np.float64)[0]
-        kept = rank(scores, mesh_of, [m for _, _, m in good], top=top)
         centres = np.concatenate([r["centres"] for _, r, _ in good])
-        out = []
-        for place, i in enumerate(kept, 1):
-            m = int(mesh_of[i])
-            verts = np.flatnonzero(np.unpackbits(good[m][2][i - _offset(mesh_of, m)]))
-            out.append(Detection(place, good[m][0], int(centres[i]), float(scores[i]), verts))
+        kept = refined_ranking(scores, mesh_of, centres, [m for _, _, m in good], desc, qrow, rows,
+                               lambda m: load_shape(good[m][0]), top=top, steps=self.refine)
+        out = [Detection(place, good[f.mesh][0], f.centre, f.score, np.flatnonzero(np.unpackbits(f.mask)))
+               for place, f in enumerate(kept, 1)]
         best = {}                         # each mesh's best candidate: its first detection in the ranking
         for m, (path, r, _) in enumerate(good):
             lo = _offset(mesh_of, m)
@@ -549,7 +562,7 @@ def check_against_detect(rows: Rows, query: Query, collection: list[str], jobs: 
             continue
         try:
             res = detect(query.shape, query.base, query.point, Scope(radius=RADIUS), collection, descriptor=name,
-                         sampling=SAMPLING, top=10, jobs=jobs)
+                         sampling=SAMPLING, top=10, jobs=jobs, refine=rows.refine)
         except Exception as exc:
             out[name] = {"status": f"failed: {type(exc).__name__}: {exc}".splitlines()[0][:200]}
             continue
@@ -833,7 +846,7 @@ def render(results: dict) -> str:
         f"original frame), the camel maps (see Isometry). Queries: per base mesh the {cfg['end_points']} biharmonic "
         f"end point(s) of largest ‖E_i‖² (`end_points` of the field) and {cfg['random']} seeded random vertex; camel: "
         f"{cfg['camel_end_points']} end points and {cfg['camel_random']} random vertices; `Scope(radius={RADIUS})`, "
-        f"`sampling={SAMPLING}`, default descriptor parameters (sgw_region: mean curvature, automatic ω). One "
+        f"`sampling={SAMPLING}`, default descriptor parameters (sgw_region: HKS at 8 times, wavelets band-limited to the 300 eigenpairs, automatic ω; sgw_region+mean_curvature+full: the method's setting, mean curvature and the whole spectrum). One "
         f"collection for every query: all {results['collection_size']} copies. **Precision at k**, k = the query's "
         f"relevant regions (its mesh's copies): a detection hits when its centre is within {TOLERANCE}·√area of a "
         "counterpart, each counterpart once (`evaluation.precision_at_k`). **Mesh level**: of the k meshes whose best "
@@ -843,8 +856,10 @@ def render(results: dict) -> str:
         "80.0 %/60.0 %.")
     chk = results["detect_check"]
     rows_note = ("Candidate rows are computed once per mesh and descriptor setting with detect's per-mesh step and "
-                 "ranked with detect's `rank` (the rows depend on the query only through its fraction and, for "
-                 "sgw_region, `n_bands`). Check against `detect()` itself (query "
+                 "ranked with detect's `refined_ranking` (the rows depend on the query only through its fraction "
+                 "and, for sgw_region, `n_bands`; " + (f"refinement: {cfg.get('refine')} descent steps over the 2-ring "
+                 "of each of the first 2k candidates, as detect's default" if cfg.get("refine")
+                 else "no refinement: the sampled candidates") + "). Check against `detect()` itself (query "
                  f"{chk['query']}, collection = the {chk['collection_size']} {chk['base']} copies, top 10, "
                  f"jobs={results['jobs']}): " + ", ".join(
                      f"{n}: {c['status']}" + (f" ({c['seconds']:.1f} s)" if "seconds" in c else "")
@@ -1001,11 +1016,16 @@ def versions() -> dict:
 
 
 def commit() -> str:
+    """The short commit, with ``+ uncommitted changes`` when a tracked file of the library, its plugins or
+    the benchmarks differs from it (the figures then come from a working tree, not from that commit)."""
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT,
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT,
                               check=False).stdout.strip() or "?"
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "specframe", "plugins",
+                                "benchmarks"], capture_output=True, text=True, cwd=ROOT, check=False).stdout.strip()
     except OSError:
         return "?"
+    return f"{head} + uncommitted changes" if dirty else head
 
 
 def write_results(results: dict, path: Path = RESULTS) -> None:
@@ -1015,38 +1035,51 @@ def write_results(results: dict, path: Path = RESULTS) -> None:
     log(f"wrote {path}")
 
 
+#: The two sgw_region settings whose inputs :func:`wavelet_check` compares on the copies.
+WAVELET_SETTINGS = {"method": {"signal": "mean_curvature", "spectrum": "full"}, "default": {}}
+
+
 def wavelet_check(base: str, work: Path, seed: int) -> dict:
-    """How the copies change sgw_region's inputs on ``base``: the correlation with the original, at the copy's
-    vertex nearest to each original vertex, of the signal (mean curvature) and of |W_f| per scale (coarsest
-    first), and the ratio of the median |W_f| per scale."""
+    """How the copies change sgw_region's inputs on ``base``, for the method's setting (mean curvature, the
+    whole spectrum) and the default (:data:`WAVELET_SETTINGS`): the correlation with the original, at the
+    copy's vertex nearest to each original vertex, of the signal (mean over its channels) and of |W_f| per
+    scale (coarsest first, mean over channels), and the ratio of the finest scale's median |W_f|."""
     from scipy.spatial import cKDTree
 
     from specframe import Shape
     from specframe.plugin.hooks import load_mesh
-    from specframe.plugin.registry import create
     from specframe_features.field import BiharmonicField
     from specframe_features.sgw_region import SGWRegion
-    from specframe_features.wavelets import wavelet_magnitudes
+    from specframe_features.wavelets import signal_values, wavelet_magnitudes
 
-    d = SGWRegion()
-    signal = create("signal", d.signal)
-
-    def inputs(mesh):
+    def inputs(mesh, d):
         shape = BiharmonicField.of(Shape(mesh)).shape
-        return (np.asarray(signal.compute(shape)).ravel(),
-                wavelet_magnitudes(shape, d.signal, None, d.n_scales, d.lower, d.upper, d.laplacian))
+        params = d.signal_parameters()
+        w = wavelet_magnitudes(shape, d.signal, params, d.n_scales, d.lower, d.upper, d.laplacian,
+                               d.spectrum, d.n_eigenvectors)
+        return signal_values(shape, d.signal, params), w.reshape(-1, d.n_scales, w.shape[1])  # (n, c), (c, J, n)
+
+    def corr(a, b):
+        return float(np.corrcoef(a, b)[0, 1])
 
     original = load_mesh(MESHES / FILES[base])
-    h0, w0 = inputs(original)
     out = {}
-    for kind in ("decimate", "remesh", "noise", "holes"):
-        copy = load_mesh(work / f"{base}-{kind}-s{seed}.ply")
-        h, w = inputs(copy)
-        near = cKDTree(copy.vertices).query(original.vertices)[1]
-        out[kind] = {"signal_correlation": float(np.corrcoef(h0, h[near])[0, 1]),
-                     "wf_correlation": [float(np.corrcoef(w0[j], w[j][near])[0, 1]) for j in range(len(w0))],
-                     "wf_median_ratio": [float(np.median(w[j]) / np.median(w0[j])) for j in range(len(w0))]}
-    return {"base": base, "seed": seed, "kinds": out}
+    for setting, params in WAVELET_SETTINGS.items():
+        d = SGWRegion(**params)
+        h0, w0 = inputs(original, d)
+        kinds = {}
+        for kind in ("decimate", "remesh", "noise", "holes"):
+            copy = load_mesh(work / f"{base}-{kind}-s{seed}.ply")
+            h, w = inputs(copy, d)
+            near = cKDTree(copy.vertices).query(original.vertices)[1]
+            kinds[kind] = {
+                "signal_correlation": float(np.mean([corr(h0[:, c], h[near, c]) for c in range(h0.shape[1])])),
+                "wf_correlation": [float(np.mean([corr(w0[c, j], w[c, j][near]) for c in range(w0.shape[0])]))
+                                   for j in range(d.n_scales)],
+                "wf_median_ratio": [float(np.mean(np.median(w[:, j], axis=1) / np.median(w0[:, j], axis=1)))
+                                    for j in range(d.n_scales)]}
+        out[setting] = {"params": {"signal": d.signal, "spectrum": d.spectrum}, "kinds": kinds}
+    return {"base": base, "seed": seed, "settings": out}
 
 
 def reading(results: dict) -> str:
@@ -1065,20 +1098,21 @@ def reading(results: dict) -> str:
                "scaling leave every descriptor's rows unchanged (the field and every row live on the unit-box "
                "shape), so their misses are ranking or sampling effects, not the descriptors'.")
     wc = results.get("wavelet_check")
-    if wc:
-        k = wc["kinds"]
+    if wc and "settings" in wc:
+        def inputs_text(k):
+            return "; ".join(f"{kind}: {x['signal_correlation']:.2f}, {x['wf_correlation'][0]:.2f} → "
+                             f"{x['wf_correlation'][-1]:.2f}, {x['wf_median_ratio'][-1]:.1f}×" for kind, x in k.items())
+
+        method, default = wc["settings"]["method"], wc["settings"]["default"]
         out.append("* sgw_region's inputs on the copies (" + wc["base"] + ", the copy's vertex nearest to each original "
-                   "vertex): correlation with the original of the mean curvature (the signal) and of |W_f| at the "
-                   "coarsest → finest scale, and the finest scale's median |W_f| against the original's — "
-                   + "; ".join(f"{kind}: {x['signal_correlation']:.2f}, {x['wf_correlation'][0]:.2f} → "
-                               f"{x['wf_correlation'][-1]:.2f}, {x['wf_median_ratio'][-1]:.1f}×" for kind, x in k.items())
-                   + ". The SGW scales are t = 2/λmax … 40/λmax (the method's setting), and λmax of the cotangent "
-                   "Laplacian grows as 1/h² with the edge length h, so on a decimated copy every band sits at other "
-                   "frequencies of the surface; a remeshed copy keeps the vertex count but not the triangulation the "
-                   "discrete mean curvature is computed on; noise replaces the fine scales. This is what sgw_region's "
-                   f"decimate ({pct(s['kinds'].get('decimate'))}), remesh ({pct(s['kinds'].get('remesh'))}) and "
-                   f"noise ({pct(s['kinds'].get('noise'))}) hit rates reflect; holes leave |W_f| almost unchanged "
-                   f"away from them ({pct(s['kinds'].get('holes'))}).")
+                   "vertex): correlation with the original of the signal and of |W_f| at the coarsest → finest scale, "
+                   "and the finest scale's median |W_f| against the original's. The method's setting (mean curvature, "
+                   "wavelets over the whole spectrum, scales t = 2/λmax … 40/λmax) — " + inputs_text(method["kinds"])
+                   + ". λmax of the cotangent Laplacian grows as 1/h² with the edge length h, so on a decimated copy "
+                   "every band sits at other frequencies of the surface; a remeshed copy keeps the vertex count but not "
+                   "the triangulation the discrete mean curvature is computed on; noise replaces the fine scales. The "
+                   "default (HKS at 8 times, wavelets band-limited to the 300 eigenpairs, t = 2/λ_300 … 40/λ_300) — "
+                   + inputs_text(default["kinds"]) + ": the same surface gives the same bands at any resolution.")
     if "pose" in s["kinds"] and "sgw_region" in iso:
         miss = [p["distance"] for p in iso["sgw_region"]["pairs"]
                 if p["reliable"] and not p["top1"] and np.isfinite(p.get("distance", np.nan))]
@@ -1113,6 +1147,8 @@ def main(argv=None) -> int:
                     help="folder for the transformed copies and the cache (outside the repository)")
     ap.add_argument("--fresh", action="store_true", help="empty the work folder's cache first")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--refine", type=int, default=None, metavar="STEPS",
+                    help="detect's refinement steps (default detect's own; 0: the candidates as sampled)")
     ap.add_argument("--skip-timing", action="store_true", help="leave Table 5.1 out")
     ap.add_argument("--timing-only", action="store_true",
                     help=f"run Table 5.1 alone and add it to {RESULTS.name} (as a second Table 5.1)")
@@ -1120,7 +1156,7 @@ def main(argv=None) -> int:
     ap.add_argument("--wavelet-check", action="store_true",
                     help=f"only redo the check of sgw_region's inputs on the copies and add it to {RESULTS.name}")
     ap.add_argument("--descriptors", nargs="+", choices=DESCRIPTORS,
-                    help="descriptors to compare (default: all but sgw_region+hks; --quick: also without "
+                    help="descriptors to compare (default: all but the optional sgw_region variants; --quick: also without "
                          "patch_spectrum)")
     ap.add_argument("--noise-descriptors", nargs="+", choices=DESCRIPTORS,
                     help="descriptors of the noise curve (default: those run but patch_spectrum, whose rows cost "
@@ -1177,7 +1213,7 @@ def main(argv=None) -> int:
     if args.fresh:
         shutil.rmtree(cache, ignore_errors=True)
     os.environ["SPECFRAME_CACHE"] = str(cache)
-    descriptors = list(args.descriptors or [n for n in DESCRIPTORS if n != "sgw_region+hks"
+    descriptors = list(args.descriptors or [n for n in DESCRIPTORS if n not in OPTIONAL
                                             and not (args.quick and n == "patch_spectrum")])
     noise_descriptors = [n for n in (args.noise_descriptors or [n for n in descriptors if n != "patch_spectrum"])
                          if n in descriptors]
@@ -1241,7 +1277,10 @@ def main(argv=None) -> int:
 
     # --- candidate rows, computed for the meshes each descriptor setting is searched on
     log("\n== candidate rows ==")
-    rows = Rows(args.jobs, t0)
+    from specframe_features.refine import DEFAULT_STEPS
+
+    refine = DEFAULT_STEPS if args.refine is None else args.refine
+    rows = Rows(args.jobs, t0, refine)
     rows.add_meshes(meshes)
     for name in DESCRIPTORS:
         if name not in descriptors:
@@ -1291,7 +1330,7 @@ def main(argv=None) -> int:
         "quick": args.quick, "seed": args.seed, "jobs": args.jobs,
         "load_average": {"start": load_start, "end": load_text()}, "minutes": (time.perf_counter() - t0) / 60,
         "seconds": {"timing": t_timing, "rows": t_rows},
-        "config": {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()},
+        "config": {**{k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}, "refine": refine},
         "base_vertices": base_vertices, "collection_size": len(table_collection),
         "table_5_1": t51, "table_5_2": t52, "isometry": iso, "noise": curve, "detect_check": check,
         "wavelet_check": wcheck,

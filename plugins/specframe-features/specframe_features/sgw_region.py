@@ -116,13 +116,13 @@ class SGWRegion(RegionDescriptor):
 
     def _prepare(self, field: BiharmonicField) -> _Prepared:
         shape = field.shape
-        mags = wavelet_magnitudes(shape, self.signal, self._signal_params(), self.n_scales, self.lower, self.upper, self.laplacian,
+        mags = wavelet_magnitudes(shape, self.signal, self.signal_parameters(), self.n_scales, self.lower, self.upper, self.laplacian,
                                   self.spectrum, self.n_eigenvectors)
         if self.weighting == "area":
             mags = mags * shape.laplacian(self.laplacian).mass[None, :]
         return _Prepared(np.ascontiguousarray(mags.T), shape.vertices[shape.faces], ct.edge_multiplicity(shape.faces))
 
-    def _signal_params(self) -> dict | None:
+    def signal_parameters(self) -> dict | None:
         """The parameters the named signal is created with (none for a ready Signal object)."""
         if not isinstance(self.signal, str):
             return self.signal_params

@@ -240,3 +240,26 @@ def test_frozen_scorer_gives_the_ranking_scores(bumpy, metric):
     rows = d.describe(Shape(bumpy), np.arange(0, 600, 40))
     query = rows[3]
     np.testing.assert_allclose(d.scorer(query, rows)(rows), d.distance(query, rows)[0], rtol=1e-9, atol=1e-12)
+
+
+def _abspline(x):
+    """Hammond et al.'s wavelet kernel (α = β = 2, x1 = 1, x2 = 2), written out independently."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.where(x < 1, x ** 2, np.where(x <= 2, -5 + 11 * x - 6 * x ** 2 + x ** 3, 4 / np.maximum(x, 2.0) ** 2))
+
+
+def test_band_limited_wavelets_equal_the_eigenbasis_sum(bumpy):
+    """spectrum='eigenbasis': |Σ_{l<m} g(t_j λ_l) f̂(l) χ_l| with t_j log-spaced over [2/λ_m, 40/λ_m], against
+    the sum written out with the kernel's closed form on the same eigenpairs."""
+    from specframe_features.field import BiharmonicField
+    from specframe_features.wavelets import signal_values, wavelet_magnitudes
+    from specframe_signals import spectral_data
+
+    shape = BiharmonicField.of(Shape(bumpy), 60).shape
+    mags = wavelet_magnitudes(shape, "mean_curvature", None, 4, 2.0, 40.0, "cotangent", "eigenbasis", 60)
+    data = spectral_data(shape, 60, "cotangent", True, who="test")
+    f = signal_values(shape, "mean_curvature")[:, 0]
+    coeffs = data.vectors.T @ (data.mass * f)
+    scales = np.geomspace(40.0 / data.lambda_max, 2.0 / data.lambda_max, 4)
+    expected = np.stack([np.abs(data.vectors @ (_abspline(t * data.values) * coeffs)) for t in scales])
+    np.testing.assert_allclose(mags, expected, rtol=1e-6, atol=1e-9 * np.abs(expected).max())

@@ -178,6 +178,16 @@ class RegionDescriptor(Descriptor):
         """Per-shape data that every region of ``field`` uses (default: nothing)."""
         return None
 
+    def prepared(self, field: BiharmonicField):
+        """:meth:`_prepare` of ``field``, made once per field and descriptor settings (kept with the field,
+        so that describing more regions of the same shape, as detect's refinement does step by step,
+        does not read or compute it again)."""
+        key = (type(self), tuple(sorted((k, repr(v)) for k, v in self.get_params().items())))
+        held = field.__dict__.setdefault("_prepared", {})
+        if key not in held:
+            held[key] = self._prepare(field)
+        return held[key]
+
     def _describe(self, field: BiharmonicField, prepared, region: Region) -> np.ndarray:
         """One region's row ``(d,)`` (a subclass implements this or :meth:`_describe_block`)."""
         raise NotImplementedError
@@ -217,7 +227,7 @@ class RegionDescriptor(Descriptor):
         stored otherwise; the masks, ``p·n/8`` bytes, are recomputed from the distances (not stored).
         """
         field = self.field(shape)
-        prepared = self._prepare(field)
+        prepared = self.prepared(field)
         if not (reuse and self.reusable_rows and field.shape.cache is not None):
             return self._rows_and_masks(field, prepared, centres)
         c = check_centres(centres, field.n_vertices)
@@ -258,7 +268,7 @@ class RegionDescriptor(Descriptor):
     def describe_regions(self, shape, given: list[Region]) -> np.ndarray:
         """Rows for regions already cut (``given``, e.g. the query's with the user's scope)."""
         field = self.field(shape)
-        prepared = self._prepare(field)
+        prepared = self.prepared(field)
         return np.asarray(self._describe_block(field, prepared, np.array([r.centre for r in given]),
                                                np.stack([r.distances for r in given]),
                                                np.array([r.scope for r in given])), dtype=np.float64)

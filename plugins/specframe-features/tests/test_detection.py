@@ -185,6 +185,13 @@ def test_detect_command_json_and_render(tmp_path):
     assert set(data["detections"][0]) >= {"rank", "mesh", "centre", "score", "n_vertices"}
     assert isinstance(data["seconds"], float)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert data["detections"][0]["centre"] == 7 and data["detections"][0]["score"] < 1e-9   # refined onto the query
+    sampled = _cli("detect", str(query), "--point", "7", "--radius", "0.2", "--in", str(query), "--top", "3",
+                   "--sampling", "0.1", "--refine", "0", "--json")
+    assert sampled.returncode == 0, sampled.stderr
+    assert all(d["score"] >= data["detections"][0]["score"] for d in json.loads(sampled.stdout)["detections"])
+    bad = _cli("detect", str(query), "--point", "7", "--radius", "0.2", "--in", str(query), "--refine", "-2")
+    assert bad.returncode != 0 and "--refine" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_describe_command(tmp_path):

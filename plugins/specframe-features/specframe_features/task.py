@@ -44,6 +44,7 @@ from specframe.plugin.params import check_float, check_int
 
 from .evaluation import DEFAULT_TOLERANCE, Target, hits
 from .regions import Scope
+from .refine import DEFAULT_STEPS, check_steps
 from .sampling import DEFAULT_SAMPLING, check_sampling
 
 TRUTH_COLUMNS = ("query", "point", "mesh", "vertex")
@@ -101,6 +102,8 @@ class DetectionTask(Task):
         Detections kept per query; ``None``: the number of targets (precision at k = R-precision).
     max_queries : int, default 3
         Query points per mesh without a ground-truth file.
+    refine : int, default 3
+        detect's refinement steps (0: the sampled candidates; see :mod:`specframe_features.refine`).
     """
 
     name = "detection"
@@ -111,7 +114,8 @@ class DetectionTask(Task):
 
     def __init__(self, ground_truth: str = "", descriptor: str = "sgw_region", radius: float = 0.2,
                  sampling: float = DEFAULT_SAMPLING, collection: list | None = None,
-                 tolerance: float = DEFAULT_TOLERANCE, top: int | None = None, max_queries: int = 3):
+                 tolerance: float = DEFAULT_TOLERANCE, top: int | None = None, max_queries: int = 3,
+                 refine: int = DEFAULT_STEPS):
         if not isinstance(ground_truth, str):
             raise ParameterError("detection: ground_truth must be the path of a CSV file with the header "
                                  f"{','.join(TRUTH_COLUMNS)} (or empty), got {ground_truth!r}")
@@ -125,6 +129,7 @@ class DetectionTask(Task):
         check_float("tolerance", tolerance, low=0.0, low_open=True, owner=self.name)
         check_int("top", top, low=1, allow_none=True, owner=self.name)
         check_int("max_queries", max_queries, low=1, owner=self.name)
+        self.refine = check_steps(refine)
         self.max_queries = max_queries
         self.ground_truth, self.descriptor, self.radius = ground_truth, descriptor, radius
         self.sampling, self.collection, self.tolerance, self.top = sampling, collection, tolerance, top
@@ -145,7 +150,8 @@ class DetectionTask(Task):
         seconds = 0.0
         for point, targets in queries.items():
             result = detect(shape, mesh.source or "query", point, Scope(radius=self.radius), collection,
-                            descriptor=self.descriptor, sampling=self.sampling, top=self.top or len(targets))
+                            descriptor=self.descriptor, sampling=self.sampling, top=self.top or len(targets),
+                            refine=self.refine)
             got = hits(result.detections, targets, meshes, self.tolerance)
             k = len(targets)
             precisions.append(sum(got[:k]) / k)

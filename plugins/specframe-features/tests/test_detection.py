@@ -216,6 +216,9 @@ def test_detection_task_with_a_ground_truth_file(tmp_path):
     task = DetectionTask(ground_truth=str(tmp_path / "truth.csv"), sampling=0.5)
     result = task.run(Mesh.load(tmp_path / "a.ply"))
     assert result.metrics["n_targets"] == 2 and result.metrics["precision_at_k"] == 1.0
+    assert DetectionTask(refine=0).refine == 0 and task.refine == 3
+    with pytest.raises(ParameterError, match="--refine"):
+        DetectionTask(refine=-1)
     with pytest.raises(ParameterError, match="header"):
         (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
         DetectionTask(ground_truth=str(tmp_path / "bad.csv")).run(mesh)

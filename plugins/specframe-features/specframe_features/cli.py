@@ -25,8 +25,9 @@ EPILOG_DETECT = """examples:
   specframe detect q.ply --point 7 --radius 0.3 --in a.obj --descriptor patch_spectrum   # a baseline
 
 descriptors: sgw_region (the default: wavelet band sums of the HKS, band-limited to the 300 eigenpairs,
-contour perimeters and distance distributions, eq. 5.4.9; the method's own setting: --signal
-mean_curvature --descriptor-param spectrum=full), d2, conformal_factor, sdf, patch_spectrum (specframe plugins --kind descriptor).
+contour perimeters in units of √area and distance distributions, eq. 5.4.9; the method's own setting:
+--signal mean_curvature --descriptor-param spectrum=full --descriptor-param lengths=box), d2,
+conformal_factor, sdf, patch_spectrum (specframe plugins --kind descriptor).
 Scores are descriptor distances to the query region: lower is more similar. Vertex ids are 0-based,
 in each file's own order.
 
@@ -102,7 +103,7 @@ def _add_scope(p) -> None:
     p.add_argument("--signal", default=None,
                    help="the signal sgw_region describes (default hks at 8 times; mean_curvature, the method's, "
                         "gaussian_curvature, ...); the method's own setting: --signal mean_curvature "
-                        "--descriptor-param spectrum=full")
+                        "--descriptor-param spectrum=full --descriptor-param lengths=box")
 
 
 @hookimpl

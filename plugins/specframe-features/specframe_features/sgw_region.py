@@ -12,7 +12,9 @@ into bands ``b_j = {i : S(j−1)/L < D(c, i) ≤ S j/L}`` (the centre is in ``b_
 * ``ds^c`` the distribution (``bins`` bins, ``trim`` trimmed at each end, eq. 5.4.8) of the distances from
   the contour's points to their barycentre.
 
-Lengths are the unit-box shape's. The rows hold the three parts **unweighted**; eq. 5.4.9's weights
+Perimeters are in units of the shape's √area (``lengths="sqrt_area"``, the default: intrinsic, so that
+two poses of a shape, whose unit boxes differ — the camel-gallop poses' unit-box areas span 0.54 to 1.12 —
+give the same perimeters) or of the unit box (``"box"``, the method's). The rows hold the three parts **unweighted**; eq. 5.4.9's weights
 ``ω_s`` and ``ω_p`` are applied by :meth:`SGWRegion.distance` (and :meth:`SGWRegion.weighted`): given,
 or set automatically (``None``) so that each part's mean over the rows compared equals the mean of
 the distance-distribution part (the method: "based on the mean scale of each part").
@@ -35,6 +37,7 @@ from .regions import DEFAULTS, RegionDescriptor
 from .wavelets import SPECTRA, wavelet_magnitudes
 
 WEIGHTINGS = ("area", "count")
+LENGTHS = ("sqrt_area", "box")
 #: Parameters of a signal named without ``signal_params``: HKS at 8 log-spaced times (the region rows
 #: hold ``J`` band sums per channel; its default 100 times would make them 100·J long).
 SIGNAL_DEFAULTS: dict[str, dict] = {"hks": {"n_times": 8}}
@@ -75,6 +78,8 @@ class SGWRegion(RegionDescriptor):
     omega_s, omega_p : float or None, default None (automatic)
     metric : {"l1", "l2", "chi2", "covariance"}, default "l1"
     weighting : {"area", "count"}, default "area"
+    lengths : {"sqrt_area", "box"}, default "sqrt_area"
+        The unit of the contour perimeters: the shape's √area (isometry-invariant) or the unit box's.
     n_eigenvectors : int, default 300
     laplacian : str, default "cotangent"
     """
@@ -89,7 +94,8 @@ class SGWRegion(RegionDescriptor):
                  radius: float = DEFAULTS["radius"], n_bands: int = 8, bins: int = 10, trim: float = 0.05,
                  omega_s: float | None = None, omega_p: float | None = None, metric: str = "l1",
                  weighting: str = "area", n_eigenvectors: int = DEFAULTS["n_eigenvectors"],
-                 laplacian="cotangent", spectrum: str = "eigenbasis", signal_params: dict | None = None):
+                 laplacian="cotangent", spectrum: str = "eigenbasis", signal_params: dict | None = None,
+                 lengths: str = "sqrt_area"):
         self._set_region(radius, n_eigenvectors, laplacian)
         check_int("n_scales", n_scales, low=1, high=32, owner=self.name)
         check_float("lower", lower, low=0.0, low_open=True, owner=self.name)
@@ -102,6 +108,8 @@ class SGWRegion(RegionDescriptor):
         check_choice("metric", metric, METRICS, owner=self.name)
         check_choice("weighting", weighting, WEIGHTINGS, owner=self.name)
         check_choice("spectrum", spectrum, SPECTRA, owner=self.name)
+        check_choice("lengths", lengths, LENGTHS, owner=self.name)
+        self.lengths = lengths
         if signal_params is not None and not isinstance(signal_params, dict):
             from specframe.errors import ParameterError
 
@@ -120,7 +128,10 @@ class SGWRegion(RegionDescriptor):
                                   self.spectrum, self.n_eigenvectors)
         if self.weighting == "area":
             mags = mags * shape.laplacian(self.laplacian).mass[None, :]
-        return _Prepared(np.ascontiguousarray(mags.T), shape.vertices[shape.faces], ct.edge_multiplicity(shape.faces))
+        corners = shape.vertices[shape.faces]
+        if self.lengths == "sqrt_area":
+            corners = corners / np.sqrt(shape.mesh.area)
+        return _Prepared(np.ascontiguousarray(mags.T), corners, ct.edge_multiplicity(shape.faces))
 
     def signal_parameters(self) -> dict | None:
         """The parameters the named signal is created with (none for a ready Signal object)."""

@@ -273,3 +273,21 @@ def test_band_limited_wavelets_equal_the_eigenbasis_sum(bumpy):
     scales = np.geomspace(40.0 / data.lambda_max, 2.0 / data.lambda_max, 4)
     expected = np.stack([np.abs(data.vectors @ (_abspline(t * data.values) * coeffs)) for t in scales])
     np.testing.assert_allclose(mags, expected, rtol=1e-6, atol=1e-9 * np.abs(expected).max())
+
+
+def test_perimeters_in_units_of_sqrt_area(bumpy):
+    """lengths='sqrt_area' divides the unit-box perimeters by √area of the unit-box shape; the other parts
+    are unchanged."""
+    from specframe_features.field import BiharmonicField
+
+    shape = Shape(bumpy)
+    centres = np.array([3, 50, 400])
+    box = SGWRegion(n_eigenvectors=60, n_bands=4, lengths="box").describe(shape, centres)
+    unit = SGWRegion(n_eigenvectors=60, n_bands=4).describe(shape, centres)
+    s, p, ds = SGWRegion(n_bands=4)._parts(unit)
+    area = BiharmonicField.of(shape, 60).shape.mesh.area
+    np.testing.assert_allclose(unit[:, p], box[:, p] / np.sqrt(area), rtol=1e-10)
+    np.testing.assert_allclose(unit[:, s], box[:, s], rtol=1e-12)
+    np.testing.assert_allclose(unit[:, ds], box[:, ds], rtol=1e-12, atol=1e-12)
+    with pytest.raises(ParameterError, match="lengths"):
+        SGWRegion(lengths="metres")

@@ -36,8 +36,9 @@
    about 10 s per 1,000 vertices); ``docs/figures/features-noise.png``.
 
 Every descriptor (``sgw_region`` and the baselines ``d2``, ``conformal_factor``, ``sdf``,
-``patch_spectrum``; ``sgw_region+mean_curvature+full`` is the method's own setting, and ``--descriptors``
-takes any ``sgw_region+TOKEN+...`` variant: ``full`` the whole spectrum, another token a signal) searches
+``patch_spectrum``; ``sgw_region+mean_curvature+full+box`` is the method's own setting, and ``--descriptors``
+takes any ``sgw_region+TOKEN+...`` variant: ``full`` the whole spectrum, ``box`` unit-box perimeters, another
+token a signal) searches
 the same candidates. A candidate's row depends only on the mesh and the descriptor's settings (the
 query's fraction, and for ``sgw_region`` its ``n_bands``), so the rows of each mesh are computed once
 per setting with ``detect``'s own per-mesh step and ranked with its own ``rank``; one query per
@@ -75,11 +76,11 @@ SECTION = "## Feature detection"
 FIG = ROOT / "docs" / "figures"
 FIG_REL = "figures"
 RESULTS = FIG / "features-results.json"
-DESCRIPTORS = ("sgw_region", "sgw_region+mean_curvature+full", "sgw_region+mean_curvature", "sgw_region+full",
-               "sgw_region+gaussian_curvature", "d2", "conformal_factor", "sdf", "patch_spectrum")
+DESCRIPTORS = ("sgw_region", "sgw_region+mean_curvature+full+box", "sgw_region+box", "sgw_region+mean_curvature",
+               "sgw_region+full", "sgw_region+gaussian_curvature", "d2", "conformal_factor", "sdf", "patch_spectrum")
 #: The registered descriptors and sgw_region's variants (:func:`variant_params`): the default is HKS, band-limited;
-#: ``sgw_region+mean_curvature+full`` the method's setting (mean curvature, the whole spectrum).
-OPTIONAL = ("sgw_region+mean_curvature", "sgw_region+full", "sgw_region+gaussian_curvature")
+#: ``sgw_region+mean_curvature+full+box`` the method's setting (mean curvature, the whole spectrum, unit-box lengths).
+OPTIONAL = ("sgw_region+box", "sgw_region+mean_curvature", "sgw_region+full", "sgw_region+gaussian_curvature")
 PLAIN = ("sgw_region", "d2", "conformal_factor", "sdf", "patch_spectrum")
 BASELINES = PLAIN[1:]
 HKS_TIMES = 8
@@ -413,14 +414,16 @@ def make_queries(base: str, shape, points) -> list[Query]:
 
 
 def variant_params(name: str) -> dict:
-    """sgw_region's settings of a variant ``sgw_region+A+B``: ``full`` the method's spectrum, any other token
-    a registered signal (``hks`` with ``HKS_TIMES`` times)."""
+    """sgw_region's settings of a variant ``sgw_region+A+B``: ``full`` the method's spectrum, ``box`` its
+    unit-box perimeters, any other token a registered signal (``hks`` with ``HKS_TIMES`` times)."""
     from specframe.plugin.registry import create
 
     params: dict = {}
     for token in name.split("+")[1:]:
         if token == "full":
             params["spectrum"] = "full"
+        elif token == "box":
+            params["lengths"] = "box"
         else:
             params["signal"] = create("signal", "hks", n_times=HKS_TIMES) if token == "hks" else token
     return params
@@ -846,7 +849,7 @@ def render(results: dict) -> str:
         f"original frame), the camel maps (see Isometry). Queries: per base mesh the {cfg['end_points']} biharmonic "
         f"end point(s) of largest ‖E_i‖² (`end_points` of the field) and {cfg['random']} seeded random vertex; camel: "
         f"{cfg['camel_end_points']} end points and {cfg['camel_random']} random vertices; `Scope(radius={RADIUS})`, "
-        f"`sampling={SAMPLING}`, default descriptor parameters (sgw_region: HKS at 8 times, wavelets band-limited to the 300 eigenpairs, automatic ω; sgw_region+mean_curvature+full: the method's setting, mean curvature and the whole spectrum). One "
+        f"`sampling={SAMPLING}`, default descriptor parameters (sgw_region: HKS at 8 times, wavelets band-limited to the 300 eigenpairs, automatic ω; perimeters in units of √area; sgw_region+mean_curvature+full+box: the method's setting, mean curvature, the whole spectrum and unit-box perimeters). One "
         f"collection for every query: all {results['collection_size']} copies. **Precision at k**, k = the query's "
         f"relevant regions (its mesh's copies): a detection hits when its centre is within {TOLERANCE}·√area of a "
         "counterpart, each counterpart once (`evaluation.precision_at_k`). **Mesh level**: of the k meshes whose best "
@@ -1036,7 +1039,7 @@ def write_results(results: dict, path: Path = RESULTS) -> None:
 
 
 #: The two sgw_region settings whose inputs :func:`wavelet_check` compares on the copies.
-WAVELET_SETTINGS = {"method": {"signal": "mean_curvature", "spectrum": "full"}, "default": {}}
+WAVELET_SETTINGS = {"method": {"signal": "mean_curvature", "spectrum": "full", "lengths": "box"}, "default": {}}
 
 
 def wavelet_check(base: str, work: Path, seed: int) -> dict:

@@ -991,7 +991,7 @@ def render(results: dict) -> str:
                         + ("**met**" if x >= PRECISION_TARGET else "**missed**") + " (target ≥ 90 %)")
     if "sgw_region" in curve:
         m = {n: mean(list(c.values())) for n, c in curve.items()}
-        best = max((n for n in m if n != "sgw_region"), key=lambda n: m[n], default=None)
+        best = max((n for n in m if n in BASELINES), key=lambda n: m[n], default=None)
         if best:
             verdicts.append(f"noise curve: sgw_region {pct(m['sgw_region'])} on average over the levels, the best "
                             f"baseline {best} {pct(m[best])}")

@@ -177,21 +177,31 @@ def _overlaps(mask: np.ndarray, kept: list[np.ndarray], limit: float) -> bool:
     return any(int(np.unpackbits(mask & other).sum()) > limit * size for other in kept)
 
 
-def rank(scores: np.ndarray, mesh_of: np.ndarray, masks: list[np.ndarray], *, top: int,
-         overlap: float = DEFAULT_OVERLAP) -> list[int]:
-    """Indices of the kept candidates, best first (see the module doc, step 3)."""
+def _select(items, *, top: int, overlap: float) -> list[int]:
+    """Positions of ``items`` (``(mesh, centre, mask)`` in score order) kept by step 3 of the module doc:
+    a region sharing more than ``overlap`` of its vertices with a kept one on its mesh, or the same centre
+    again, is rejected; at most ``top``."""
     kept: list[int] = []
     by_mesh: dict[int, list[np.ndarray]] = {}
-    for i in np.argsort(scores, kind="stable"):
-        m = int(mesh_of[i])
-        mask = masks[m][i - _offset(mesh_of, m)]
-        if _overlaps(mask, by_mesh.get(m, []), overlap):
+    taken: set[tuple[int, int]] = set()
+    for pos, (m, centre, mask) in enumerate(items):
+        if (m, centre) in taken or _overlaps(mask, by_mesh.get(m, []), overlap):
             continue
-        kept.append(int(i))
+        kept.append(pos)
+        taken.add((m, centre))
         by_mesh.setdefault(m, []).append(mask)
         if len(kept) >= top:
             break
     return kept
+
+
+def rank(scores: np.ndarray, mesh_of: np.ndarray, masks: list[np.ndarray], *, top: int,
+         overlap: float = DEFAULT_OVERLAP) -> list[int]:
+    """Indices of the kept candidates, best first (see the module doc, step 3)."""
+    order = np.argsort(scores, kind="stable")
+    items = ((int(mesh_of[i]), int(i), masks[int(mesh_of[i])][i - _offset(mesh_of, int(mesh_of[i]))])
+             for i in order)
+    return [int(order[p]) for p in _select(items, top=top, overlap=overlap)]
 
 
 def _offset(mesh_of: np.ndarray, m: int) -> int:
@@ -208,19 +218,11 @@ def refined_ranking(scores: np.ndarray, mesh_of: np.ndarray, centres: np.ndarray
                    masks[int(mesh_of[i])][i - _offset(mesh_of, int(mesh_of[i]))]) for i in kept]
     if not steps or not found:
         return found[:top]
+    if not isinstance(descriptor, RegionDescriptor):         # a third party's descriptor: no regions to refine
+        return found[:top]
     found = refine_found(found, descriptor, descriptor.scorer(query_row, rows), load, steps=steps)
-    out: list[Found] = []
-    by_mesh: dict[int, list[np.ndarray]] = {}
-    taken: set[tuple[int, int]] = set()
-    for f in sorted(found, key=lambda f: f.score):
-        if (f.mesh, f.centre) in taken or _overlaps(f.mask, by_mesh.get(f.mesh, []), overlap):
-            continue
-        out.append(f)
-        taken.add((f.mesh, f.centre))
-        by_mesh.setdefault(f.mesh, []).append(f.mask)
-        if len(out) >= top:
-            break
-    return out
+    found.sort(key=lambda f: f.score)
+    return [found[p] for p in _select(((f.mesh, f.centre, f.mask) for f in found), top=top, overlap=overlap)]
 
 
 def check_top(top) -> int:

@@ -7,12 +7,13 @@ whose region scores best, and repeats from there:
 
 1. the centre's ``ring``-ring (graph neighbours, default 2: at 20 % sampling every vertex has a candidate
    within about two edges) not evaluated before;
-2. their regions' rows (the same descriptor, the same scope fraction) and scores (:class:`Scorer`, frozen
-   on the query and the candidates the ranking scored, so that refined and coarse scores compare);
+2. their regions' rows (the same descriptor, the same scope fraction) and scores (the descriptor's
+   ``scorer``, frozen on the query and the candidates the ranking scored, so that refined and sampled
+   scores compare);
 3. move to the best of them if it scores lower than the current centre; at most ``steps`` moves.
 
-Only :class:`~specframe_features.regions.RegionDescriptor` detections are refined (a third party's
-descriptor without regions keeps its candidates). Each mesh with detections is loaded once more (its
+``descriptor`` is a :class:`~specframe_features.regions.RegionDescriptor` (``detect`` keeps a third
+party's other descriptors' candidates as sampled). Each mesh with detections is loaded once more (its
 eigenbasis and embedding come back from the core's HDF5 cache).
 """
 
@@ -93,16 +94,12 @@ def refine_mesh(shape, descriptor, found: list[Found], scorer, *, steps: int = D
 def refine(found: list[Found], descriptor, scorer, load, *, steps: int = DEFAULT_STEPS,
            ring: int = DEFAULT_RING) -> list[Found]:
     """Every detection of ``found`` refined on its mesh (``load(found.mesh) -> Shape``), in their order."""
-    from .regions import RegionDescriptor
-
-    if steps <= 0 or not isinstance(descriptor, RegionDescriptor):
-        return found
+    out = list(found)
     by_mesh: dict = {}
     for i, f in enumerate(found):
         by_mesh.setdefault(f.mesh, []).append(i)
-    out: list[Found | None] = [None] * len(found)
     for k, idx in by_mesh.items():
         moved = refine_mesh(load(k), descriptor, [found[i] for i in idx], scorer, steps=steps, ring=ring)
         for i, f in zip(idx, moved):
             out[i] = f
-    return out  # type: ignore[return-value]
+    return out

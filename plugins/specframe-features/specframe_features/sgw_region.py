@@ -26,6 +26,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from specframe.errors import ParameterError
 from specframe.plugin.params import check_choice, check_float, check_int
 from specframe.plugin.tags import Tags
 
@@ -109,13 +110,10 @@ class SGWRegion(RegionDescriptor):
         check_choice("weighting", weighting, WEIGHTINGS, owner=self.name)
         check_choice("spectrum", spectrum, SPECTRA, owner=self.name)
         check_choice("lengths", lengths, LENGTHS, owner=self.name)
-        self.lengths = lengths
         if signal_params is not None and not isinstance(signal_params, dict):
-            from specframe.errors import ParameterError
-
             raise ParameterError(f"sgw_region: signal_params must be a dict of the signal's parameters, got "
                                  f"{type(signal_params).__name__}")
-        self.spectrum, self.signal_params = spectrum, signal_params
+        self.spectrum, self.signal_params, self.lengths = spectrum, signal_params, lengths
         self.signal, self.n_scales, self.lower, self.upper = signal, n_scales, lower, upper
         self.n_bands, self.bins, self.trim = n_bands, bins, trim
         self.omega_s, self.omega_p, self.metric, self.weighting = omega_s, omega_p, metric, weighting
@@ -176,8 +174,6 @@ class SGWRegion(RegionDescriptor):
         d = rows.shape[1]
         n_sgw = d - L * (1 + self.bins)
         if n_sgw < L or n_sgw % (L * self.n_scales):
-            from specframe.errors import ParameterError
-
             raise ParameterError(f"sgw_region rows of length {d} do not fit n_bands={L}, n_scales={self.n_scales}, "
                                  f"bins={self.bins}; "
                                  "compare rows made by the same descriptor settings")

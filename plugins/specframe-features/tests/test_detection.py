@@ -291,3 +291,20 @@ def test_perimeters_in_units_of_sqrt_area(bumpy):
     np.testing.assert_allclose(unit[:, ds], box[:, ds], rtol=1e-12, atol=1e-12)
     with pytest.raises(ParameterError, match="lengths"):
         SGWRegion(lengths="metres")
+
+
+def test_a_third_party_descriptor_is_ranked_without_refinement(bumpy):
+    """A Descriptor that is not a RegionDescriptor (no regions, no scorer): detect ranks its sampled
+    candidates and does not try to refine them."""
+    from specframe.plugin.interfaces import Descriptor
+
+    class Height(Descriptor):
+        name = "height"
+
+        def describe(self, shape, centres):
+            return np.asarray(shape.vertices)[np.asarray(centres), 2:3]
+
+    result = detect(Shape(bumpy), "b", 0, Scope(radius=0.2), [bumpy], descriptor=Height(), top=3)
+    assert len(result.detections) == 3
+    scores = [d.score for d in result.detections]
+    assert scores == sorted(scores)

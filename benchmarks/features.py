@@ -378,6 +378,16 @@ def reuse_verdicts(reuse: dict) -> list[str]:
 class Query:
     def __init__(self, base: str, label: str, point: int, shape, q):
         self.base, self.label, self.point, self.shape, self.q = base, label, int(point), shape, q
+        self._anchors: dict = {}
+
+    def anchor(self, desc):
+        """detect's point signature of the query point (for localization), once per basis size."""
+        from specframe_features.localize import PointSignature
+
+        m = int(getattr(desc, "n_eigenvectors", 300))
+        if m not in self._anchors:
+            self._anchors[m] = PointSignature(self.shape, self.point, n_eigenvectors=m)
+        return self._anchors[m]
 
     @property
     def name(self) -> str:
@@ -456,8 +466,8 @@ def _timed_search(path: str, desc, rate: float):
 class Rows:
     """The candidates of every mesh, per descriptor setting: ``centres``, ``rows``, region ``masks``."""
 
-    def __init__(self, jobs: int, t0: float, refine: int):
-        self.jobs, self.t0, self.refine = jobs, t0, refine
+    def __init__(self, jobs: int, t0: float, refine: int, localize: float):
+        self.jobs, self.t0, self.refine, self.localize = jobs, t0, refine, localize
         self.data: dict = {}              # (digest, key) -> result dict
         self.seconds: dict = {}           # (digest, key) -> seconds
         self.digest: dict[str, str] = {}  # path -> mesh digest
@@ -536,8 +546,10 @@ class Rows:
         mesh_of = np.concatenate([np.full(len(r["centres"]), i) for i, (_, r, _) in enumerate(good)])
         scores = np.asarray(desc.distance(qrow, rows), dtype=np.float64)[0]
         centres = np.concatenate([r["centres"] for _, r, _ in good])
+        anchor = query.anchor(desc) if self.localize > 0 else None
         kept = refined_ranking(scores, mesh_of, centres, [m for _, _, m in good], desc, qrow, rows,
-                               lambda m: load_shape(good[m][0]), top=top, steps=self.refine)
+                               lambda m: load_shape(good[m][0]), top=top, steps=self.refine, anchor=anchor,
+                               localize=self.localize)
         out = [Detection(place, good[f.mesh][0], f.centre, f.score, np.flatnonzero(np.unpackbits(f.mask)))
                for place, f in enumerate(kept, 1)]
         best = {}                         # each mesh's best candidate: its first detection in the ranking
@@ -565,7 +577,8 @@ def check_against_detect(rows: Rows, query: Query, collection: list[str], jobs: 
             continue
         try:
             res = detect(query.shape, query.base, query.point, Scope(radius=RADIUS), collection, descriptor=name,
-                         sampling=SAMPLING, top=10, jobs=jobs, refine=rows.refine)
+                         sampling=SAMPLING, top=10, jobs=jobs, refine=rows.refine,
+                         localize=rows.localize)
         except Exception as exc:
             out[name] = {"status": f"failed: {type(exc).__name__}: {exc}".splitlines()[0][:200]}
             continue
@@ -862,7 +875,10 @@ def render(results: dict) -> str:
                  "ranked with detect's `refined_ranking` (the rows depend on the query only through its fraction "
                  "and, for sgw_region, `n_bands`; " + (f"refinement: {cfg.get('refine')} descent steps over the 2-ring "
                  "of each of the first 2k candidates, as detect's default" if cfg.get("refine")
-                 else "no refinement: the sampled candidates") + "). Check against `detect()` itself (query "
+                 else "no refinement: the sampled candidates") + "; " + (
+                     f"localization: each within {cfg['localize']:g}·√area to the vertex whose heat kernel signature "
+                     "is nearest the query point's, as detect's default" if cfg.get("localize")
+                     else "no localization") + "). Check against `detect()` itself (query "
                  f"{chk['query']}, collection = the {chk['collection_size']} {chk['base']} copies, top 10, "
                  f"jobs={results['jobs']}): " + ", ".join(
                      f"{n}: {c['status']}" + (f" ({c['seconds']:.1f} s)" if "seconds" in c else "")
@@ -1152,6 +1168,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--refine", type=int, default=None, metavar="STEPS",
                     help="detect's refinement steps (default detect's own; 0: the candidates as sampled)")
+    ap.add_argument("--localize", type=float, default=None, metavar="R",
+                    help="detect's localization radius in units of √area (default detect's own; 0: off)")
     ap.add_argument("--skip-timing", action="store_true", help="leave Table 5.1 out")
     ap.add_argument("--timing-only", action="store_true",
                     help=f"run Table 5.1 alone and add it to {RESULTS.name} (as a second Table 5.1)")
@@ -1282,8 +1300,11 @@ def main(argv=None) -> int:
     log("\n== candidate rows ==")
     from specframe_features.refine import DEFAULT_STEPS
 
+    from specframe_features.localize import DEFAULT_RADIUS
+
     refine = DEFAULT_STEPS if args.refine is None else args.refine
-    rows = Rows(args.jobs, t0, refine)
+    localize = DEFAULT_RADIUS if args.localize is None else args.localize
+    rows = Rows(args.jobs, t0, refine, localize)
     rows.add_meshes(meshes)
     for name in DESCRIPTORS:
         if name not in descriptors:
@@ -1333,7 +1354,7 @@ def main(argv=None) -> int:
         "quick": args.quick, "seed": args.seed, "jobs": args.jobs,
         "load_average": {"start": load_start, "end": load_text()}, "minutes": (time.perf_counter() - t0) / 60,
         "seconds": {"timing": t_timing, "rows": t_rows},
-        "config": {**{k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}, "refine": refine},
+        "config": {**{k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}, "refine": refine, "localize": localize},
         "base_vertices": base_vertices, "collection_size": len(table_collection),
         "table_5_1": t51, "table_5_2": t52, "isometry": iso, "noise": curve, "detect_check": check,
         "wavelet_check": wcheck,

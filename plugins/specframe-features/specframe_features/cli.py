@@ -9,6 +9,7 @@ from specframe.cli.output import FORMATTER, Output, check_outputs, common_option
 from specframe.plugin.hooks import hookimpl
 
 from .detect import DEFAULT_DESCRIPTOR, DEFAULT_OVERLAP, DEFAULT_TOP
+from .localize import DEFAULT_RADIUS
 from .refine import DEFAULT_STEPS
 from .regions import Scope
 from .sampling import DEFAULT_SAMPLING
@@ -60,7 +61,7 @@ def cmd_detect(args):
     result = detect(shape, os.fspath(args.query), args.point, scope, list(args.inputs), descriptor=args.descriptor,
                     descriptor_params=parse_params(args.descriptor_param, "descriptor"), signal=args.signal,
                     sampling=args.sampling, top=args.top, overlap=args.overlap, jobs=args.jobs,
-                    progress=not args.json, refine=args.refine)
+                    progress=not args.json, refine=args.refine, localize=args.localize)
     data = result.to_dict()
     q = result.query
     lines = [f"query: {q.mesh} point {q.point}, scope {q.level:.4g} ({q.fraction:.0%} of max distance "
@@ -127,6 +128,10 @@ def specframe_add_commands(subparsers) -> None:
     p.add_argument("--refine", type=int, default=DEFAULT_STEPS, metavar="STEPS",
                    help=f"move each detection's centre to the best-scoring vertex of its 2-ring, up to STEPS times, "
                         f"so that detections are not bound to the sampled candidates (default {DEFAULT_STEPS}; 0 = off)")
+    p.add_argument("--localize", type=float, default=DEFAULT_RADIUS, metavar="R",
+                   help=f"then move each detection's centre to the vertex within R·sqrt(area) (geodesic) whose heat "
+                        f"kernel signature is nearest the query point's: a region's score is flat near its best "
+                        f"centre, a point's signature is not (default {DEFAULT_RADIUS}; 0 = off)")
     p.add_argument("--jobs", type=int, default=1, help="local processes searching meshes in parallel (default 1)")
     p.add_argument("--render", metavar="OUT.png", help="draw the query and the top detections on their meshes")
     p.set_defaults(handler=cmd_detect)

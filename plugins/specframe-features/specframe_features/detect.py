@@ -15,7 +15,10 @@ by their descriptor distance to a query region.
    the same mesh is rejected; the first ``top`` kept are the detections.
 4. Refinement (``refine`` steps, default 3; 0 keeps the candidates): the first ``2·top`` kept candidates
    descend to the best-scoring vertex of their neighbourhood (:mod:`~specframe_features.refine`), so a
-   detection's centre is not bound to the sampling; then step 3 again on the refined detections.
+   detection's centre is not bound to the sampling.
+5. Localization (``localize``, default 0.1; 0: off): each refined centre moves to the vertex within
+   ``localize · √area`` whose heat kernel signature is nearest the query point's
+   (:mod:`~specframe_features.localize`); then step 3 again on the detections.
 
 Vertex ids are those of each mesh as read (0-based, in the file's order).
 """
@@ -32,6 +35,7 @@ import numpy as np
 from specframe.errors import ParameterError, SpecframeError
 
 from .field import BiharmonicField
+from .localize import DEFAULT_RADIUS, PointSignature, check_radius
 from .refine import DEFAULT_STEPS, Found, check_steps, refine as refine_found
 from .regions import Region, RegionDescriptor, Scope, band_count, region_of, regions
 from .sampling import DEFAULT_SAMPLING, candidate_centres, check_sampling
@@ -210,17 +214,21 @@ def _offset(mesh_of: np.ndarray, m: int) -> int:
 
 def refined_ranking(scores: np.ndarray, mesh_of: np.ndarray, centres: np.ndarray, masks: list[np.ndarray],
                     descriptor, query_row: np.ndarray, rows: np.ndarray, load, *, top: int,
-                    overlap: float = DEFAULT_OVERLAP, steps: int = DEFAULT_STEPS) -> list[Found]:
-    """The detections (best first, at most ``top``) of steps 3–4 of the module doc; ``Found.mesh`` is the
-    index into ``masks`` (``load(index) -> Shape`` for refinement)."""
-    kept = rank(scores, mesh_of, masks, top=2 * top if steps else top, overlap=overlap)
+                    overlap: float = DEFAULT_OVERLAP, steps: int = DEFAULT_STEPS, anchor=None,
+                    localize: float = 0.0) -> list[Found]:
+    """The detections (best first, at most ``top``) of steps 3–5 of the module doc; ``Found.mesh`` is the
+    index into ``masks`` (``load(index) -> Shape`` for refinement); ``anchor`` the query point's
+    :class:`~specframe_features.localize.PointSignature` (localization within ``localize · √area``)."""
+    moves = steps or (anchor is not None and localize > 0)
+    kept = rank(scores, mesh_of, masks, top=2 * top if moves else top, overlap=overlap)
     found = [Found(int(mesh_of[i]), int(centres[i]), float(scores[i]),
                    masks[int(mesh_of[i])][i - _offset(mesh_of, int(mesh_of[i]))]) for i in kept]
-    if not steps or not found:
+    if not moves or not found:
         return found[:top]
     if not isinstance(descriptor, RegionDescriptor):         # a third party's descriptor: no regions to refine
         return found[:top]
-    found = refine_found(found, descriptor, descriptor.scorer(query_row, rows), load, steps=steps)
+    found = refine_found(found, descriptor, descriptor.scorer(query_row, rows), load, steps=steps,
+                         anchor=anchor if localize > 0 else None, radius=localize)
     found.sort(key=lambda f: f.score)
     return [found[p] for p in _select(((f.mesh, f.centre, f.mask) for f in found), top=top, overlap=overlap)]
 
@@ -234,7 +242,8 @@ def check_top(top) -> int:
 def detect(query_shape, query_name: str, point, scope: Scope, collection: list[str], *,
            descriptor=DEFAULT_DESCRIPTOR, descriptor_params: dict | None = None, signal=None,
            sampling: float = DEFAULT_SAMPLING, top: int = DEFAULT_TOP, overlap: float = DEFAULT_OVERLAP,
-           jobs: int = 1, progress: bool = False, refine: int = DEFAULT_STEPS) -> DetectionResult:
+           jobs: int = 1, progress: bool = False, refine: int = DEFAULT_STEPS,
+           localize: float = DEFAULT_RADIUS) -> DetectionResult:
     """Detect the regions of ``collection`` (mesh paths, ``gen:`` specs or Mesh objects) most similar to
     the query region (``point``, ``scope``) on ``query_shape``; see the module doc."""
     from specframe._util.pool import map_local
@@ -245,6 +254,7 @@ def detect(query_shape, query_name: str, point, scope: Scope, collection: list[s
     rate = check_sampling(sampling)
     top = check_top(top)
     steps = check_steps(refine)
+    radius = check_radius(localize)
     start = time.perf_counter()
     # the query's eigenbasis and row under the BLAS policy the collection's meshes run under (map_local):
     # on busy shared cores extra BLAS threads made the query's eigenbasis several times slower, erratically
@@ -255,6 +265,8 @@ def detect(query_shape, query_name: str, point, scope: Scope, collection: list[s
         query_row = np.asarray(desc.describe_regions(query_shape, [query.region])
                                if hasattr(desc, "describe_regions")
                                else desc.describe(query_shape, np.array([query.point])), dtype=np.float64)
+        anchor = (PointSignature(query_shape, query.point, n_eigenvectors=getattr(desc, "n_eigenvectors", 300))
+                  if radius > 0 and isinstance(desc, RegionDescriptor) else None)
     t_query = time.perf_counter() - start
     items = [item if not isinstance(item, (str, os.PathLike)) else os.fspath(item) for item in collection]
     found = map_local(_search_mesh, [(item, desc, rate) for item in items], jobs=jobs,
@@ -274,7 +286,8 @@ def detect(query_shape, query_name: str, point, scope: Scope, collection: list[s
         centres = np.concatenate([r["centres"] for _, r, _ in good])
         with limited_blas():
             kept = refined_ranking(scores, mesh_of, centres, [r["masks"] for _, r, _ in good], desc, query_row,
-                                   rows, lambda m: load_shape(good[m][2]), top=top, overlap=overlap, steps=steps)
+                                   rows, lambda m: load_shape(good[m][2]), top=top, overlap=overlap, steps=steps,
+                                   anchor=anchor, localize=radius)
         for place, f in enumerate(kept, 1):
             verts = np.flatnonzero(np.unpackbits(f.mask))
             result.detections.append(Detection(place, good[f.mesh][0], f.centre, f.score, verts))

@@ -92,14 +92,21 @@ def refine_mesh(shape, descriptor, found: list[Found], scorer, *, steps: int = D
 
 
 def refine(found: list[Found], descriptor, scorer, load, *, steps: int = DEFAULT_STEPS,
-           ring: int = DEFAULT_RING) -> list[Found]:
-    """Every detection of ``found`` refined on its mesh (``load(found.mesh) -> Shape``), in their order."""
+           ring: int = DEFAULT_RING, anchor=None, radius: float = 0.0) -> list[Found]:
+    """Every detection of ``found`` refined on its mesh (``load(found.mesh) -> Shape``), in their order;
+    with an ``anchor`` (:class:`~specframe_features.localize.PointSignature`) and ``radius > 0``, then
+    localized on the query point (:func:`~specframe_features.localize.localize_mesh`)."""
+    from .localize import localize_mesh
+
     out = list(found)
     by_mesh: dict = {}
     for i, f in enumerate(found):
         by_mesh.setdefault(f.mesh, []).append(i)
     for k, idx in by_mesh.items():
-        moved = refine_mesh(load(k), descriptor, [found[i] for i in idx], scorer, steps=steps, ring=ring)
+        shape = load(k)
+        moved = refine_mesh(shape, descriptor, [found[i] for i in idx], scorer, steps=steps, ring=ring)
+        if anchor is not None:
+            moved = localize_mesh(shape, descriptor, moved, anchor, radius)
         for i, f in zip(idx, moved):
             out[i] = f
     return out

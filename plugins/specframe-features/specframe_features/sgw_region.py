@@ -96,7 +96,7 @@ class SGWRegion(RegionDescriptor):
                  omega_s: float | None = None, omega_p: float | None = None, metric: str = "l1",
                  weighting: str = "area", n_eigenvectors: int = DEFAULTS["n_eigenvectors"],
                  laplacian="cotangent", spectrum: str = "eigenbasis", signal_params: dict | None = None,
-                 lengths: str = "sqrt_area"):
+                 lengths: str = "sqrt_area", scaling: bool = False):
         self._set_region(radius, n_eigenvectors, laplacian)
         check_int("n_scales", n_scales, low=1, high=32, owner=self.name)
         check_float("lower", lower, low=0.0, low_open=True, owner=self.name)
@@ -113,7 +113,9 @@ class SGWRegion(RegionDescriptor):
         if signal_params is not None and not isinstance(signal_params, dict):
             raise ParameterError(f"sgw_region: signal_params must be a dict of the signal's parameters, got "
                                  f"{type(signal_params).__name__}")
-        self.spectrum, self.signal_params, self.lengths = spectrum, signal_params, lengths
+        if not isinstance(scaling, (bool, np.bool_)):
+            raise ParameterError(f"sgw_region: scaling must be true or false, got {scaling!r}")
+        self.spectrum, self.signal_params, self.lengths, self.scaling = spectrum, signal_params, lengths, bool(scaling)
         self.signal, self.n_scales, self.lower, self.upper = signal, n_scales, lower, upper
         self.n_bands, self.bins, self.trim = n_bands, bins, trim
         self.omega_s, self.omega_p, self.metric, self.weighting = omega_s, omega_p, metric, weighting
@@ -123,7 +125,7 @@ class SGWRegion(RegionDescriptor):
     def _prepare(self, field: BiharmonicField) -> _Prepared:
         shape = field.shape
         mags = wavelet_magnitudes(shape, self.signal, self.signal_parameters(), self.n_scales, self.lower, self.upper, self.laplacian,
-                                  self.spectrum, self.n_eigenvectors)
+                                  self.spectrum, self.n_eigenvectors, self.scaling)
         if self.weighting == "area":
             mags = mags * shape.laplacian(self.laplacian).mass[None, :]
         corners = shape.vertices[shape.faces]
@@ -173,9 +175,9 @@ class SGWRegion(RegionDescriptor):
         L = self.n_bands
         d = rows.shape[1]
         n_sgw = d - L * (1 + self.bins)
-        if n_sgw < L or n_sgw % (L * self.n_scales):
+        if n_sgw < L or n_sgw % (L * (self.n_scales + self.scaling)):
             raise ParameterError(f"sgw_region rows of length {d} do not fit n_bands={L}, n_scales={self.n_scales}, "
-                                 f"bins={self.bins}; "
+                                 f"scaling={self.scaling}, bins={self.bins}; "
                                  "compare rows made by the same descriptor settings")
         return slice(0, n_sgw), slice(n_sgw, n_sgw + L), slice(n_sgw + L, d)
 

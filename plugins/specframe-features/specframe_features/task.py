@@ -44,6 +44,7 @@ from specframe.plugin.params import check_float, check_int
 
 from .evaluation import DEFAULT_TOLERANCE, Target, hits
 from .regions import Scope
+from .localize import DEFAULT_RADIUS, check_radius
 from .refine import DEFAULT_STEPS, check_steps
 from .sampling import DEFAULT_SAMPLING, check_sampling
 
@@ -104,6 +105,8 @@ class DetectionTask(Task):
         Query points per mesh without a ground-truth file.
     refine : int, default 3
         detect's refinement steps (0: the sampled candidates; see :mod:`specframe_features.refine`).
+    localize : float, default 0.1
+        detect's localization radius in units of √area (0: off; see :mod:`specframe_features.localize`).
     """
 
     name = "detection"
@@ -115,7 +118,7 @@ class DetectionTask(Task):
     def __init__(self, ground_truth: str = "", descriptor: str = "sgw_region", radius: float = 0.2,
                  sampling: float = DEFAULT_SAMPLING, collection: list | None = None,
                  tolerance: float = DEFAULT_TOLERANCE, top: int | None = None, max_queries: int = 3,
-                 refine: int = DEFAULT_STEPS):
+                 refine: int = DEFAULT_STEPS, localize: float = DEFAULT_RADIUS):
         if not isinstance(ground_truth, str):
             raise ParameterError("detection: ground_truth must be the path of a CSV file with the header "
                                  f"{','.join(TRUTH_COLUMNS)} (or empty), got {ground_truth!r}")
@@ -130,6 +133,7 @@ class DetectionTask(Task):
         check_int("top", top, low=1, allow_none=True, owner=self.name)
         check_int("max_queries", max_queries, low=1, owner=self.name)
         self.refine = check_steps(refine)
+        self.localize = check_radius(localize)
         self.max_queries = max_queries
         self.ground_truth, self.descriptor, self.radius = ground_truth, descriptor, radius
         self.sampling, self.collection, self.tolerance, self.top = sampling, collection, tolerance, top
@@ -151,7 +155,7 @@ class DetectionTask(Task):
         for point, targets in queries.items():
             result = detect(shape, mesh.source or "query", point, Scope(radius=self.radius), collection,
                             descriptor=self.descriptor, sampling=self.sampling, top=self.top or len(targets),
-                            refine=self.refine)
+                            refine=self.refine, localize=self.localize)
             got = hits(result.detections, targets, meshes, self.tolerance)
             k = len(targets)
             precisions.append(sum(got[:k]) / k)

@@ -53,8 +53,11 @@ def _band_limited(shape, f: np.ndarray, n_scales: int, lower: float, upper: floa
 
 
 def wavelet_magnitudes(shape, signal, signal_params: dict | None, n_scales: int, lower: float, upper: float,
-                       laplacian, spectrum: str = "full", n_eigenvectors: int = 300) -> np.ndarray:
-    """``(J·c, n)``: ``|W_f(t_j, i)|``, scale-major within each channel (cached per mesh)."""
+                       laplacian, spectrum: str = "full", n_eigenvectors: int = 300,
+                       scaling: bool = False) -> np.ndarray:
+    """``(J·c, n)``: ``|W_f(t_j, i)|``, scale-major within each channel (cached per mesh); with ``scaling``,
+    ``((J+1)·c, n)``: each channel's scaling-function coefficients ``|Σ_l h(λ_l) f̂(l) χ_l(i)|`` (Hammond et
+    al.'s low-pass ``h``) first, then its ``J`` wavelet scales."""
     n = shape.n_vertices
 
     def compute() -> dict[str, np.ndarray]:
@@ -66,11 +69,13 @@ def wavelet_magnitudes(shape, signal, signal_params: dict | None, n_scales: int,
         else:
             values = sgwt_analysis(f, shape=shape, n_scales=n_scales, lower=lower, upper=upper,
                                    laplacian=laplacian).values
-        values = np.asarray(values)[1:]                   # (J, n, c): drop the scaling function
+        values = np.asarray(values) if scaling else np.asarray(values)[1:]   # (J+1 or J, n, c)
         return {"magnitudes": np.ascontiguousarray(np.abs(values).transpose(2, 0, 1).reshape(-1, n))}
 
     params = {"signal": str(signal), "signal_params": {k: repr(v) for k, v in (signal_params or {}).items()},
               "n_scales": int(n_scales), "lower": float(lower), "upper": float(upper), "laplacian": str(laplacian)}
     if spectrum != "full":                                # keys of the method's spectrum stay as they were
         params.update(spectrum=str(spectrum), n_eigenvectors=int(n_eigenvectors))
+    if scaling:
+        params.update(scaling=True)
     return cached_arrays(shape, "sgw_magnitudes", params, compute, {"magnitudes": (None, n)})["magnitudes"]

@@ -192,6 +192,8 @@ def test_detect_command_json_and_render(tmp_path):
     assert all(d["score"] >= data["detections"][0]["score"] for d in json.loads(sampled.stdout)["detections"])
     bad = _cli("detect", str(query), "--point", "7", "--radius", "0.2", "--in", str(query), "--refine", "-2")
     assert bad.returncode != 0 and "--refine" in bad.stderr and "Traceback" not in bad.stderr
+    bad = _cli("detect", str(query), "--point", "7", "--radius", "0.2", "--in", str(query), "--localize", "2")
+    assert bad.returncode != 0 and "--localize" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_describe_command(tmp_path):
@@ -217,6 +219,9 @@ def test_detection_task_with_a_ground_truth_file(tmp_path):
     result = task.run(Mesh.load(tmp_path / "a.ply"))
     assert result.metrics["n_targets"] == 2 and result.metrics["precision_at_k"] == 1.0
     assert DetectionTask(refine=0).refine == 0 and task.refine == 3
+    assert DetectionTask(localize=0).localize == 0.0 and task.localize == 0.1
+    with pytest.raises(ParameterError, match="--localize"):
+        DetectionTask(localize=-1)
     with pytest.raises(ParameterError, match="--refine"):
         DetectionTask(refine=-1)
     with pytest.raises(ParameterError, match="header"):
@@ -234,8 +239,8 @@ def test_refinement_reaches_the_query_vertex_on_a_rigid_copy(bumpy):
     candidates = set(candidate_centres(BiharmonicField.of(shape), 0.2).tolist())
     point = next(v for v in range(bumpy.n_vertices) if v not in candidates)
     moved = Mesh(1.7 * rigidly_moved(bumpy, seed=4).vertices, bumpy.faces)
-    coarse = detect(shape, "b", point, Scope(radius=0.2), [moved], top=3, refine=0)
-    fine = detect(shape, "b", point, Scope(radius=0.2), [moved], top=3)
+    coarse = detect(shape, "b", point, Scope(radius=0.2), [moved], top=3, refine=0, localize=0)
+    fine = detect(shape, "b", point, Scope(radius=0.2), [moved], top=3, localize=0)
     assert coarse.detections[0].centre != point and coarse.detections[0].centre in candidates
     assert fine.detections[0].centre == point and fine.detections[0].score < 1e-6
     assert fine.detections[0].score <= coarse.detections[0].score

@@ -37,8 +37,8 @@
 
 Every descriptor (``sgw_region`` and the baselines ``d2``, ``conformal_factor``, ``sdf``,
 ``patch_spectrum``; ``sgw_region+mean_curvature+full+box`` is the method's own setting, and ``--descriptors``
-takes any ``sgw_region+TOKEN+...`` variant: ``full`` the whole spectrum, ``box`` unit-box perimeters, another
-token a signal) searches
+takes any ``sgw_region+TOKEN+...`` variant: ``full`` the whole spectrum, ``box`` unit-box perimeters,
+``scaling`` the scaling-function channel too, another token a signal) searches
 the same candidates. A candidate's row depends only on the mesh and the descriptor's settings (the
 query's fraction, and for ``sgw_region`` its ``n_bands``), so the rows of each mesh are computed once
 per setting with ``detect``'s own per-mesh step and ranked with its own ``rank``; one query per
@@ -425,7 +425,8 @@ def make_queries(base: str, shape, points) -> list[Query]:
 
 def variant_params(name: str) -> dict:
     """sgw_region's settings of a variant ``sgw_region+A+B``: ``full`` the method's spectrum, ``box`` its
-    unit-box perimeters, any other token a registered signal (``hks`` with ``HKS_TIMES`` times)."""
+    unit-box perimeters, ``scaling`` the SGW scaling-function channel too, any other token a registered
+    signal (``hks`` with ``HKS_TIMES`` times)."""
     from specframe.plugin.registry import create
 
     params: dict = {}
@@ -434,6 +435,8 @@ def variant_params(name: str) -> dict:
             params["spectrum"] = "full"
         elif token == "box":
             params["lengths"] = "box"
+        elif token == "scaling":
+            params["scaling"] = True
         else:
             params["signal"] = create("signal", "hks", n_times=HKS_TIMES) if token == "hks" else token
     return params

@@ -278,6 +278,20 @@ def test_band_limited_wavelets_equal_the_eigenbasis_sum(bumpy):
     scales = np.geomspace(40.0 / data.lambda_max, 2.0 / data.lambda_max, 4)
     expected = np.stack([np.abs(data.vectors @ (_abspline(t * data.values) * coeffs)) for t in scales])
     np.testing.assert_allclose(mags, expected, rtol=1e-6, atol=1e-9 * np.abs(expected).max())
+    # scaling=True: the low-pass h(x) = γ exp(−(20 x / (0.6 λ_m))⁴) first, γ = max g (at x = 2 − 1/√3)
+    with_h = wavelet_magnitudes(shape, "mean_curvature", None, 4, 2.0, 40.0, "cotangent", "eigenbasis", 60,
+                                scaling=True)
+    gamma = float(_abspline(2 - 1 / np.sqrt(3)))
+    low = gamma * np.exp(-(20 * data.values / (0.6 * data.lambda_max)) ** 4)
+    assert with_h.shape == (5, shape.n_vertices)
+    np.testing.assert_allclose(with_h[0], np.abs(data.vectors @ (low * coeffs)), rtol=1e-6,
+                               atol=1e-9 * np.abs(with_h[0]).max())
+    np.testing.assert_allclose(with_h[1:], mags, rtol=1e-12)
+    rows = SGWRegion(n_eigenvectors=60, n_bands=4, signal="mean_curvature", scaling=True).describe(
+        Shape(bumpy), np.array([3, 50]))
+    assert rows.shape == (2, 4 * (6 + 1 + 10))
+    with pytest.raises(ParameterError, match="scaling"):
+        SGWRegion(scaling="yes")
 
 
 def test_perimeters_in_units_of_sqrt_area(bumpy):

@@ -87,3 +87,34 @@ def test_a_bad_radius_is_refused(bad, bumpy):
         check_radius(bad)
     with pytest.raises(ParameterError, match="--localize"):
         detect(Shape(bumpy), "b", 0, Scope(radius=0.2), [bumpy], localize=bad)
+
+
+def test_neighbourhoods_are_edge_paths_within_reach(bumpy):
+    """The edge-graph distance is at least the straight-line one, finite exactly within reach, and equal to
+    it along an edge."""
+    from specframe_features.localize import neighbourhoods
+
+    V = bumpy.vertices
+    reach = 0.1 * np.sqrt(bumpy.area)
+    d = neighbourhoods(bumpy, np.array([5, 77]), reach)
+    assert d.shape == (2, bumpy.n_vertices) and d[0, 5] == 0 and d[1, 77] == 0
+    for row, c in zip(d, (5, 77)):
+        finite = np.isfinite(row)
+        assert np.all(row[finite] <= reach) and finite.sum() > 5
+        assert np.all(row[finite] >= np.linalg.norm(V[finite] - V[c], axis=1) - 1e-12)
+    a, b = bumpy.faces[0][:2]
+    assert neighbourhoods(bumpy, np.array([a]), reach)[0, b] == pytest.approx(np.linalg.norm(V[a] - V[b]))
+
+
+def test_the_signature_is_kept_in_the_cache(bumpy, tmp_path, monkeypatch):
+    from specframe.spectral.cache import ArrayCache
+
+    cache = ArrayCache(tmp_path / "cache")
+    first = PointSignature(Shape(bumpy, cache=cache), 3, n_eigenvectors=40)
+    whats = {e.attrs.get("what") for e in (cache.load(i.key) for i in cache.entries())}
+    assert "point_signature" in whats
+    import specframe.plugin.registry as registry
+
+    monkeypatch.setattr(registry, "create", lambda *a, **k: pytest.fail("recomputed the signature"))
+    again = PointSignature(Shape(bumpy, cache=cache), 3, n_eigenvectors=40)
+    np.testing.assert_array_equal(first.value, again.value)

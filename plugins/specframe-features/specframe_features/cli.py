@@ -129,7 +129,7 @@ def specframe_add_commands(subparsers) -> None:
                    help=f"move each detection's centre to the best-scoring vertex of its 2-ring, up to STEPS times, "
                         f"so that detections are not bound to the sampled candidates (default {DEFAULT_STEPS}; 0 = off)")
     p.add_argument("--localize", type=float, default=DEFAULT_RADIUS, metavar="R",
-                   help=f"then move each detection's centre to the vertex within R·sqrt(area) (geodesic) whose heat "
+                   help=f"then move each detection's centre to the vertex within R·sqrt(area) (along the edges) whose heat "
                         f"kernel signature is nearest the query point's: a region's score is flat near its best "
                         f"centre, a point's signature is not (default {DEFAULT_RADIUS}; 0 = off)")
     p.add_argument("--jobs", type=int, default=1, help="local processes searching meshes in parallel (default 1)")

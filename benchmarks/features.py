@@ -1146,12 +1146,19 @@ def reading(results: dict) -> str:
         out.append(f"* Poses: sgw_region is the best descriptor on the camel (pose copies {pct(s['kinds']['pose'])}, "
                    f"isometry {pct(iso['sgw_region']['top1'])}, one of the two best on the pose "
                    f"{pct(iso['sgw_region']['top2'])}) but far from 90 %{where}.")
+    cfg = results.get("config", {})
+    moved = (f"detect's refinement ({cfg.get('refine')} steps) and localization ({cfg.get('localize'):g}·√area) move "
+             "the detections off the candidates" if cfg.get("refine") and cfg.get("localize") else
+             "this run kept the candidates as sampled or only refined them")
     out.append("* Sampling: a query at a random vertex is not a candidate of its own mesh; at 20 % sampling the "
-               "nearest candidate can be 4.5 % of √area away (bunny-small) and the next ones just past the 5 % tolerance, so a "
-               "near miss there is a miss (bunny-small's random query misses even its rigid and scaled copies).")
+               "nearest candidate can be 4.5 % of √area away (bunny-small) and the next ones just past the 5 % "
+               f"tolerance, so without a move a near miss there is a miss; {moved}.")
+    baselines = [n for n in summ if not n.startswith("sgw_region")]
+    lead = max(baselines, key=lambda n: summ[n]["mesh_precision"], default=None)
     out.append("* Precision at k counts two detections on one copy (a symmetric part, or a neighbouring candidate whose "
                "region overlaps the first by less than 50 %) as one hit and one miss; the mesh-level column ignores "
-               "positions, and there sdf and patch_spectrum lead.")
+               "positions" + (f" (the best baseline there: {lead}, {pct(summ[lead]['mesh_precision'])})" if lead else "")
+               + ".")
     ps = results["row_seconds_per_1k_vertices"].get("patch_spectrum")
     if ps:
         out.append(f"* patch_spectrum costs {ps:.0f} s of work per 1,000 vertices (a Lanczos solve per candidate region; "

@@ -45,7 +45,7 @@ def check_radius(radius) -> float:
 class PointSignature:
     """The log heat-trace-normalized HKS of the module doc; ``value (T,)`` that of ``point`` on ``shape``.
 
-    Times: ``t_i = 4 ln 10 · A / (4π k_i)`` with ``k_i`` log-spaced from ``n_eigenvectors`` down to 1 and
+    Times: ``t_i = 4 ln 10 · A / (4π k_i)`` with ``k_i`` log-spaced from 1 to ``n_eigenvectors`` and
     ``A`` the unit-box shape's area — Sun et al.'s ``4 ln 10 / λ_k`` with Weyl's law ``λ_k ≈ 4πk / A``, so
     that the times follow each shape's area and no shape's spectrum (every mesh's signature is the same
     function of its geometry, computed once per mesh and kept in the core's HDF5 cache).
@@ -82,8 +82,8 @@ class PointSignature:
 
 
 def neighbourhoods(mesh, centres: np.ndarray, reach: float) -> np.ndarray:
-    """``(p, n)``: the edge-graph (Dijkstra) distance from each centre, ``inf`` past ``reach``; over a few
-    per cent of √area it exceeds the geodesic by the edge paths' zigzag, some per cent."""
+    """``(p, n)``: the edge-graph (Dijkstra) distance from each centre, ``inf`` past ``reach`` (the edge
+    paths' zigzag makes it exceed the geodesic distance by a few per cent)."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: A map keeping orientation on less than this area fraction is reported as a (partial) symmetric flip.
+FLIP_BELOW = 0.5
 #: Error thresholds reported beside the mean (fractions of √area).
 THRESHOLDS = (0.05, 0.10)
 #: The error curve's abscissae.

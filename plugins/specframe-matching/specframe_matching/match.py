@@ -9,12 +9,15 @@ import numpy as np
 
 from specframe.errors import ParameterError
 
+from .evaluation import FLIP_BELOW
+
 #: The default pipeline of ``specframe match``: the best measured one (docs/benchmarks.md#matching), functional
 #: maps + ZoomOut guided by the hkt feature pairs, zoomed out to all 200 eigenfunctions hkt computes anyway
 #: (``DEFAULT_PARAMS``: 30 → 200 by steps of 5, which keeps a 15k-vertex pair within its time target; plain
-#: ``zoomout`` stops at 100).
+#: ``zoomout`` stops at 100), with the flip guard (``unflip``: a map that reverses the orientation is redone
+#: without the guide and with the orientation term, and the better-oriented map kept).
 DEFAULT_METHOD = "zoomout"
-DEFAULT_PARAMS = {"guide": "hkt", "n_eigenvectors": 200, "iterations": 34, "step": 5}
+DEFAULT_PARAMS = {"guide": "hkt", "n_eigenvectors": 200, "iterations": 34, "step": 5, "unflip": True}
 
 
 def pipeline(method: str | None, params: dict | None) -> tuple[str, dict]:
@@ -49,10 +52,6 @@ class MatchResult:
         if self.quality is not None:
             out.update(self.quality.to_dict())
         return out
-
-
-#: A map keeping orientation on less than this area fraction is reported as a (partial) symmetric flip.
-FLIP_BELOW = 0.5
 
 
 def check_compatible(shape_a, shape_b) -> None:

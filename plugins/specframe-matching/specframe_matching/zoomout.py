@@ -91,6 +91,13 @@ class ZoomOutMatcher(Matcher):
         (docs/benchmarks.md#matching has the seconds on a 15k-vertex pair).
     engine : {"specframe", "pyfm"}, default "specframe"
         Whose fit and ZoomOut run (module doc); ``"pyfm"`` needs the ``pyfmaps`` package.
+    unflip : bool, default False
+        The flip guard: when the map keeps the orientation on less than half of A's area (a left/right
+        symmetric flip, :func:`~specframe_matching.evaluation.orientation`), match again without
+        ``guide``, ``landmarks`` and ``initial`` and with the orientation term (``w_orient`` at least 1),
+        and keep the better-oriented of the two maps. Landmarks (a guide's or a user's) on a symmetric
+        shape can pull the fit into the mirror map, which ZoomOut then refines faithfully; the
+        orientation term tells a shape from its mirror image. On by default in ``specframe match``.
     """
 
     name = "zoomout"
@@ -99,7 +106,7 @@ class ZoomOutMatcher(Matcher):
     def __init__(self, n_eigenvectors: int = 150, k_init: int = 30, iterations: int = 70, step: int = 1,
                  n_descriptors: int = 100, descriptor_step: int = 5, w_descr: float = 1.0, w_lap: float = 0.01, w_dcomm: float = 0.1,
                  w_orient: float = 0.0, landmarks=None, guide: str | None = None, initial: str | None = None,
-                 subsample: int = 2000, engine: str = "specframe"):
+                 subsample: int = 2000, engine: str = "specframe", unflip: bool = False):
         check_int("n_eigenvectors", n_eigenvectors, low=4, owner=self.name)
         check_int("k_init", k_init, low=2, owner=self.name)
         check_int("iterations", iterations, low=0, owner=self.name)
@@ -109,7 +116,9 @@ class ZoomOutMatcher(Matcher):
         check_int("subsample", subsample, low=0, owner=self.name)
         if engine not in ENGINES:
             raise ParameterError(f"zoomout: engine must be one of {', '.join(map(repr, ENGINES))}, got {engine!r}")
-        self.subsample, self.engine = subsample, engine
+        if not isinstance(unflip, (bool, np.bool_)):
+            raise ParameterError(f"zoomout: unflip must be true or false, got {unflip!r}")
+        self.subsample, self.engine, self.unflip = subsample, engine, bool(unflip)
         for key, value in (("w_descr", w_descr), ("w_lap", w_lap), ("w_dcomm", w_dcomm), ("w_orient", w_orient)):
             check_float(key, value, low=0.0, owner=self.name)
         if k_init + step * iterations > n_eigenvectors:
@@ -149,8 +158,22 @@ class ZoomOutMatcher(Matcher):
         run = self._native if self.engine == "specframe" else self._pyfm_engine
         marks = None if start is not None else self._landmarks(shape_a, shape_b, guided)
         dense = np.asarray(run(ka, kb, marks, k0, k_end, start, subsampled), dtype=np.int64)
+        if self.unflip:
+            dense = self._unflipped(shape_a, shape_b, dense)
         source = np.arange(dense.size, dtype=np.int64)
         return Correspondence(source, dense.copy(), None, dense)
+
+    def _unflipped(self, shape_a, shape_b, dense: np.ndarray) -> np.ndarray:
+        """``dense``, or the orientation-aware unguided map when ``dense`` is a symmetric flip (``unflip``)."""
+        from .evaluation import FLIP_BELOW, orientation
+
+        kept = orientation(shape_a.mesh, shape_b.mesh, dense)
+        if not kept < FLIP_BELOW:                          # faithful (or NaN: nothing to judge)
+            return dense
+        params = {**self.get_params(), "guide": None, "landmarks": None, "initial": None,
+                  "w_orient": max(self.w_orient, 1.0), "unflip": False}
+        other = np.asarray(type(self)(**params)._match(shape_a, shape_b).dense, dtype=np.int64)
+        return other if orientation(shape_a.mesh, shape_b.mesh, other) > kept else dense
 
     def _native(self, ka, kb, marks, k0, k_end, start, subsampled):
         """The specframe engine (:mod:`.fmap`, :mod:`.refine`): the vertex map A → B."""

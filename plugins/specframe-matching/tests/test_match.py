@@ -193,3 +193,42 @@ def test_zoomout_on_a_subsample_keeps_the_map_of_a_relabelled_copy(bumpy):
     result = run_match(Shape(bumpy), Shape(copy), "zoomout", {**FAST, "subsample": 100},
                        truth=_truth_of_permutation(perm))
     assert result.quality.within[0.05] > 0.99
+
+
+def _mirror_symmetric():
+    """An ellipsoid (axes 3, 2, 1) from an icosphere, whose vertex set is symmetric under x → −x, and the
+    vertex map of that mirror."""
+    base = from_spec("gen:icosphere:subdivisions=3")
+    mesh = Mesh(base.vertices * [3.0, 2.0, 1.0], base.faces)
+    V = mesh.vertices
+    mirror = np.array([int(np.argmin(np.linalg.norm(V - v * [-1.0, 1.0, 1.0], axis=1))) for v in V])
+    assert np.allclose(V[mirror], V * [-1.0, 1.0, 1.0])
+    return mesh, mirror
+
+
+def test_the_flip_guard_redoes_a_mirror_map():
+    """Landmarks that pair vertices with their mirror images pull ZoomOut into the mirror map (orientation
+    about 0); with ``unflip`` the map is redone without them, with the orientation term, and kept."""
+    from specframe_matching.zoomout import ZoomOutMatcher
+
+    mesh, mirror = _mirror_symmetric()
+    shape = Shape(mesh)
+    V = mesh.vertices
+    marks = [int(np.argmax(V[:, 0] + 0.3 * V[:, 1] + 0.1 * V[:, 2])), int(np.argmax(V[:, 1] + 0.2 * V[:, 2])),
+             int(np.argmax(V[:, 2] + 0.4 * V[:, 0]))]
+    landmarks = np.array([[v, mirror[v]] for v in marks])
+    flipped = ZoomOutMatcher(**FAST, landmarks=landmarks).match(shape, shape).dense
+    assert orientation(mesh, mesh, flipped) < 0.5
+    guarded = ZoomOutMatcher(**FAST, landmarks=landmarks, unflip=True).match(shape, shape).dense
+    assert orientation(mesh, mesh, guarded) > 0.9
+
+
+def test_the_flip_guard_keeps_a_faithful_map(bumpy):
+    from specframe_matching.zoomout import ZoomOutMatcher
+
+    copy, _ = permuted(rigidly_moved(bumpy, seed=3), seed=4)
+    plain = ZoomOutMatcher(**FAST).match(Shape(bumpy), Shape(copy)).dense
+    guarded = ZoomOutMatcher(**FAST, unflip=True).match(Shape(bumpy), Shape(copy)).dense
+    np.testing.assert_array_equal(plain, guarded)
+    with pytest.raises(ParameterError, match="unflip"):
+        ZoomOutMatcher(unflip="yes")

@@ -19,7 +19,8 @@ EPILOG_MATCH = f"""examples:
   specframe match a.off b.off -o map.txt --truth a_to_b.txt --json --render map.png
 
 the default pipeline ({DEFAULT_TEXT}: functional maps + ZoomOut with the hkt feature pairs as landmarks,
-zoomed out to the 200 eigenfunctions hkt computes, by steps of 5) is the best measured one
+zoomed out to the 200 eigenfunctions hkt computes, by steps of 5; a map that comes out mirror-flipped is
+redone without the landmarks and with the orientation term, the better-oriented kept) is the best measured one
 (docs/benchmarks.md#matching); --method zoomout alone is plain ZoomOut, the field's standard (30 → 100).
 methods: hierarchical (coarse-to-fine registration by heat-kernel coordinates, section 6.2), hkt (heat-kernel
 tensor matching of HKS features, section 6.1: sparse), zoomout (functional maps + ZoomOut through pyFM, the

@@ -206,6 +206,7 @@ def _mirror_symmetric():
     return mesh, mirror
 
 
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")   # the ellipsoid's fit is ill-conditioned by design
 def test_the_flip_guard_redoes_a_mirror_map():
     """Landmarks that pair vertices with their mirror images pull ZoomOut into the mirror map (orientation
     about 0); with ``unflip`` the map is redone without them, with the orientation term, and kept."""

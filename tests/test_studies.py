@@ -1041,25 +1041,6 @@ def test_ctrl_c_stops_cleanly_keeps_the_finished_cells_and_says_how_to_resume(tm
     assert len(_records_by_cell(out)) == 8
 
 
-def test_cancelling_a_process_pool_terminates_a_worker_that_holds_a_cell():
-    """Ctrl-C cancels the pool: a cell a worker already holds is not waited for (the interpreter's exit
-    would wait for it), its worker is terminated."""
-    from specframe.studies import executors
-
-    workers = executors._processes(1)
-    future = workers.executor.submit(time.sleep, 120)          # a cell that would run two minutes
-    processes = list(workers.executor._processes.values())
-    deadline = time.monotonic() + 60
-    while not future.running() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    start = time.monotonic()
-    workers.close(cancel=True)
-    for process in processes:
-        process.join(timeout=30)
-        assert not process.is_alive()
-    assert time.monotonic() - start < 30
-
-
 def test_ctrl_c_leaves_an_idle_worker_quiet_and_interrupts_a_running_cell():
     """An idle worker interrupted in the pool's wait printed a traceback of the pool's internals."""
     from specframe.studies import executors

@@ -15,9 +15,8 @@ and the ``prctl`` call). Once the workers are gone, the tracker sees the end of 
 
 Ctrl-C reaches the driver and its workers together (one process group). A worker running a cell
 is interrupted (the cell's future gets the ``KeyboardInterrupt``); an idle worker, waiting for its
-next cell, ignores it: the driver stops the pool and terminates its workers (a cell a worker had
-already taken is not waited for), and a worker interrupted in that wait would only print a traceback of
-the pool's internals.
+next cell, ignores it: the driver stops the pool, and a worker interrupted in that wait would only
+print a traceback of the pool's internals.
 """
 
 from __future__ import annotations
@@ -67,30 +66,7 @@ class Workers:
             self.executor.shutdown(wait=not cancel)
             self.client.close()
         else:
-            processes = _worker_processes(self.executor) if cancel else []    # shutdown forgets them
             self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
-            _terminate(processes)
-
-
-def _worker_processes(executor: cf.Executor) -> list:
-    """The worker processes of a process pool (none for other executors)."""
-    return list((getattr(executor, "_processes", None) or {}).values())
-
-
-def _terminate(processes: list) -> None:
-    """Stop the worker ``processes`` of a cancelled process pool now.
-
-    ``shutdown(cancel_futures=True)`` cancels only the cells no worker has taken: a worker that was idle
-    when Ctrl-C came (it ignores it, module doc) may already hold the next cell, and would run it to its
-    end while the interpreter's exit waits for it (``concurrent.futures`` joins its pools at exit). The
-    driver records nothing more once it cancels, so the workers are terminated instead.
-    """
-    for process in processes:
-        try:
-            if process.is_alive():
-                process.terminate()
-        except (OSError, ValueError, AttributeError):  # already gone, or closed
-            pass
 
 
 def available_cores() -> int:
